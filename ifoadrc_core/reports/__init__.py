@@ -1,0 +1,1 @@
+"""Command-line reports built on the core (accuracy tables, studies)."""

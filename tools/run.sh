@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Quick start: set up whatever is missing (.venv with the project and every pinned dependency,
+# ROS 2 wheels included), then run a job.
+#   bash tools/run.sh main    # the main job (see README)
+#   bash tools/run.sh test    # the whole test suite
+#   bash tools/run.sh bench   # every benchmark in bench/
+# Idempotent: a second run reinstalls nothing unless setup.py or constraints.txt changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+job="${1:-main}"; shift || true
+
+venv=.venv
+if [ ! -x "$venv/bin/python" ]; then
+  if ! python3 -m venv "$venv" 2>/dev/null; then
+    # Debian ships venv/ensurepip separately.
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+      apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null
+      rm -rf "$venv"; python3 -m venv "$venv"
+    else
+      echo "error: python3 -m venv failed; install python3-venv (Debian) and re-run" >&2; exit 1
+    fi
+  fi
+fi
+stamp="$venv/.ifoadrc-installed"
+want="$( { cat setup.py setup.cfg constraints.txt package.xml tools/ros2run/* resource/* 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+  echo "[setup] installing ifoadrc and pinned dependencies into $venv ..." >&2
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools>=70" >&2
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[test]" >&2
+  echo "$want" > "$stamp"
+fi
+export PATH="$PWD/$venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$PWD/$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export MPLBACKEND=Agg
+
+case "$job" in
+  main)  exec "$venv/bin/ifoadrc" accuracy "$@" ;;
+  test)  exec "$venv/bin/python" -m pytest "$@" ;;
+  bench) for b in bench/bench_*.py; do echo "== $b"; "$venv/bin/python" "$b" "$@"; done ;;
+  *)     echo "usage: bash tools/run.sh main|test|bench [args]" >&2; exit 2 ;;
+esac
