@@ -1,0 +1,132 @@
+"""``ifoadrc accuracy``: accuracy table of the s^r discretizations (issue 2, item 6).
+
+For every method/order and r it reports the largest |magnitude error| (dB) and |phase error|
+(deg) of the discrete response H(e^{j w ts}) against (j w)^r over fixed bands, on a log-spaced
+grid with ``points_per_decade`` points per decade (default 200, both band edges included), and
+checks the targets: IRID N = 7 within 1 dB / 5 deg over 50-2000 rad/s, Oustaloup N = 7 within
+0.5 dB / 3 deg over 1-1000 rad/s (worst case over the r values of the table).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ifoadrc_core.fractional import FractionalFilter, default_oustaloup_band, discretize
+
+__all__ = ["Target", "TARGETS", "R_VALUES", "BANDS", "VARIANTS", "band_errors", "accuracy_table",
+           "target_results", "render", "main"]
+
+FS_HZ = 8000.0
+R_VALUES = (-0.75, 0.75, 0.25, 1.25)
+BANDS = ((1.0, 30.0), (30.0, 1000.0), (1000.0, 10000.0))
+#: (label, method, discretize keyword arguments)
+VARIANTS = (
+    ("irid N=5", "irid", {"order": 5}),
+    ("irid N=7", "irid", {"order": 7}),
+    ("oustaloup N=5", "oustaloup", {"order": 5}),
+    ("oustaloup N=7", "oustaloup", {"order": 7}),
+    ("gl M=200", "gl", {"memory": 200}),
+    ("gl M=1000", "gl", {"memory": 1000}),
+)
+
+
+@dataclass(frozen=True)
+class Target:
+    """Accuracy target: variant ``label`` within ``mag_db`` and ``phase_deg`` over [lo, hi] rad/s."""
+
+    label: str
+    method: str
+    kwargs: tuple[tuple[str, int], ...]
+    lo_rad_s: float
+    hi_rad_s: float
+    mag_db: float
+    phase_deg: float
+
+
+TARGETS = (
+    Target("irid N=7", "irid", (("order", 7),), 50.0, 2000.0, 1.0, 5.0),
+    Target("oustaloup N=7", "oustaloup", (("order", 7),), 1.0, 1000.0, 0.5, 3.0),
+)
+
+
+def band_errors(f: FractionalFilter, lo_rad_s: float, hi_rad_s: float,
+                points_per_decade: int = 200) -> tuple[float, float]:
+    """Largest |20 log10|H/(jw)^r|| (dB) and |angle(H/(jw)^r)| (deg) on a log grid lo..hi."""
+    n = max(2, int(math.ceil(points_per_decade * math.log10(hi_rad_s / lo_rad_s))) + 1)
+    w = np.logspace(math.log10(lo_rad_s), math.log10(hi_rad_s), n)
+    e = f.freqresp(w) / (1j * w) ** f.r
+    return float(np.max(np.abs(20.0 * np.log10(np.abs(e))))), float(np.max(np.abs(np.degrees(np.angle(e)))))
+
+
+def accuracy_table(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> list[dict]:
+    """Rows {label, r, errors: [(dB, deg) per band in BANDS]} for every variant and r."""
+    rows = []
+    for label, method, kw in VARIANTS:
+        for r in R_VALUES:
+            f = discretize(r, ts_s, method, **kw)
+            rows.append({"label": label, "r": r,
+                         "errors": [band_errors(f, lo, hi, points_per_decade) for lo, hi in BANDS]})
+    return rows
+
+
+def target_results(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> list[dict]:
+    """Measured worst case over R_VALUES for each target: {target, mag_db, phase_deg, worst_r, met}."""
+    out = []
+    for t in TARGETS:
+        errs = [(band_errors(discretize(r, ts_s, t.method, **dict(t.kwargs)), t.lo_rad_s, t.hi_rad_s,
+                             points_per_decade), r) for r in R_VALUES]
+        mag = max(e[0][0] for e in errs)
+        ph = max(e[0][1] for e in errs)
+        out.append({"target": t, "mag_db": mag, "phase_deg": ph,
+                    "met": mag <= t.mag_db and ph <= t.phase_deg})
+    return out
+
+
+def render(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> str:
+    """The Markdown table and target check lines."""
+    fs = 1.0 / ts_s
+    wb, wh = default_oustaloup_band(ts_s)
+    head = "| method | r | " + " | ".join(f"{lo:g}-{hi:g} rad/s: dB / deg" for lo, hi in BANDS) + " |"
+    lines = [
+        f"Accuracy of the s^r discretizations against (jw)^r at {fs:g} Hz (ts = {ts_s:.6g} s): largest "
+        f"|magnitude error| in dB / largest |phase error| in degrees per band, log grid of "
+        f"{points_per_decade} points per decade. Defaults: irid window 200 samples, h(0) = (7 ts/8)^|r-k|; "
+        f"oustaloup band [{wb:g}, {wh:.6g}] rad/s, Tustin prewarped at sqrt(w_b w_h); |r| > 1 as "
+        f"s^k s^(r-k) with the integer part by BDF2.",
+        "",
+        head,
+        "|" + "---|" * (2 + len(BANDS)),
+    ]
+    for row in accuracy_table(ts_s, points_per_decade):
+        cells = " | ".join(f"{m:.2f} / {p:.2f}" for m, p in row["errors"])
+        lines.append(f"| {row['label']} | {row['r']:g} | {cells} |")
+    lines.append("")
+    for res in target_results(ts_s, points_per_decade):
+        t = res["target"]
+        verdict = "MET" if res["met"] else "NOT MET"
+        lines.append(f"- Target {t.label}: within {t.mag_db:g} dB / {t.phase_deg:g} deg over "
+                     f"{t.lo_rad_s:g}-{t.hi_rad_s:g} rad/s for r in {{{', '.join(f'{r:g}' for r in R_VALUES)}}}: "
+                     f"measured {res['mag_db']:.3f} dB / {res['phase_deg']:.3f} deg -> {verdict}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", metavar="FILE", help="also write the Markdown to FILE")
+    parser.add_argument("--fs-hz", type=float, default=FS_HZ, help="sampling frequency (default 8000)")
+    parser.add_argument("--points-per-decade", type=int, default=200,
+                        help="log-grid density of the error search (default 200)")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.fs_hz) and args.fs_hz > 0):
+        parser.error(f"--fs-hz={args.fs_hz!r} is out of range: the sampling frequency must be > 0 Hz")
+    if not 2 <= args.points_per_decade <= 100_000:
+        parser.error(f"--points-per-decade={args.points_per_decade} is out of range: an integer in 2..100000")
+    text = render(1.0 / args.fs_hz, args.points_per_decade)
+    print(text, end="")
+    if args.out:
+        with open(args.out, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    return 0
