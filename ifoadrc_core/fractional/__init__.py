@@ -35,7 +35,7 @@ from ._integer import INTEGER_RULES, integer_sections
 from ._irid import irid_fraction, prony, sampled_impulse_response
 from ._oustaloup import oustaloup_analog, oustaloup_fraction
 
-__all__ = ["discretize", "FractionalFilter", "METHODS", "INTEGER_RULES", "default_oustaloup_band",
+__all__ = ["discretize", "FractionalFilter", "METHODS", "INTEGER_RULES", "ORDER_RANGE", "default_oustaloup_band",
            "sampled_impulse_response", "prony", "gl_weights", "oustaloup_analog"]
 
 METHODS = ("irid", "oustaloup", "gl")

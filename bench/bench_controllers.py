@@ -1,0 +1,254 @@
+"""Benchmark of the ADRC controllers (issue 3, item 8): median microseconds per controller step for
+IO-, FO- and IFO-ADRC (Section V configuration, IRID order 7, 8 kHz) and scenario-steps per second
+of a batch of 1000 scenarios with different gains, each against naive baselines timed in the same
+run. Prints a Markdown table.
+
+    .venv/bin/python bench/bench_controllers.py            # full (about a minute)
+    .venv/bin/python bench/bench_controllers.py --quick    # smaller repeats
+
+Targets (issue 3): IFO-ADRC step <= 5 us median; batch >= 3e6 scenario-steps/s.
+"""
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from ifoadrc_core.controllers import ADRCConfig, ADRCController, BatchADRC, pd_gains  # noqa: E402
+from ifoadrc_core.controllers._adrc import _Realization  # noqa: E402
+from ifoadrc_core.observers import ESOConfig  # noqa: E402
+from ifoadrc_core.plants import BatchLTIPlant, LTIPlantParams  # noqa: E402
+
+TS = 1.0 / 8000.0
+A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
+
+
+def config(kind: str, omega_o: float = WO, gain_scale: float = 1.0, engine_method: str = "irid") -> ADRCConfig:
+    eso = ESOConfig(kind=kind, b0=B0, ts_s=TS, omega_o_rad_s=omega_o, gamma=None if kind == "io" else G,
+                    method=engine_method, order=7)
+    if kind == "io":
+        kp, kd = pd_gains(1559.83 * gain_scale, 0.0199)
+        return ADRCConfig(eso=eso, kp=kp, kd=kd)
+    return ADRCConfig(eso=eso, kp=356.0 * gain_scale)
+
+
+# ----------------------------------------------------------------------------- baselines (single)
+
+class NaiveComposed:
+    """The composed state space stepped the obvious way: u = c x + d e; x = A x + B e (allocating)."""
+
+    def __init__(self, real: _Realization) -> None:
+        self.A, self.B, self.c, self.d = real.A, real.B[:, :3], real.c_u, real.d_u[:2]
+        self.x = np.zeros(real.K)
+
+    def step(self, r: float, y: float) -> float:
+        u = float(self.c @ self.x + self.d @ np.array([r, y]))
+        self.x = self.A @ self.x + self.B @ np.array([r, y, u])
+        return u
+
+
+class PerFilter:
+    """Every filter of the block diagram stepped on its own (numpy per block); the feedthrough loops
+    solved each sample with the precomputed loop inverse (the structure before composition)."""
+
+    def __init__(self, real: _Realization) -> None:
+        so, sc = real.open, real.closed
+        self.blocks = [tuple(np.array(m) for m in b) for b in so.blocks]
+        self.xs = [np.zeros(b[0].shape[0]) for b in self.blocks]
+        self.Kx, self.Ke, _, _ = so.gains()
+        _, _, px, pe = sc.gains()
+        self.px, self.pe = px[0, :so.Cb.shape[0]], pe[0, :2]
+
+    def step(self, r: float, y: float) -> float:
+        xo = np.concatenate([b[2] @ x for b, x in zip(self.blocks, self.xs)])
+        u = float(self.px @ xo + self.pe @ np.array([r, y]))
+        v = self.Kx @ xo + self.Ke[:, :3] @ np.array([r, y, u])
+        new, iv = [], 0
+        for b, x in zip(self.blocks, self.xs):
+            kv = b[1].shape[1]
+            new.append(b[0] @ x + b[1] @ v[iv:iv + kv])
+            iv += kv
+        self.xs = new
+        return u
+
+
+class PythonComposed:
+    """The composed state space as generated straight-line pure-Python float code (any K)."""
+
+    def __init__(self, real: _Realization) -> None:
+        from ifoadrc_core.controllers._kernels import _PythonKernel
+
+        self.k = _PythonKernel(real.A, real.B, real.c_u, real.d_u, 1.0, -np.inf, np.inf, None)
+        self.step = self.k.step
+
+
+def closed_loop_y(cfg: ADRCConfig, n: int) -> list[float]:
+    """Measurements of a closed-loop unit-step run (Section V plant, step disturbance at half time):
+    replaying them into a fresh controller reproduces that run, so every timed step is realistic
+    (bounded signals; an open-loop drive lets the integrators overflow, and inf/nan is slow)."""
+    from ifoadrc_core.plants import LTIPlant
+
+    ctrl = ADRCController(cfg)
+    plant = LTIPlant.section5(TS)
+    ys = []
+    for k in range(n):
+        y = plant.output
+        ys.append(y)
+        plant.step(ctrl.step(1.0, y), 0.2 * B0 if k >= n // 2 else 0.0)
+    return ys
+
+
+def time_per_call(step, ys: list[float], n_block: int) -> float:
+    """Median over consecutive blocks of n_block samples of the mean time per call step(1.0, y), us
+    (the best block is kept in ``time_per_call.best``)."""
+    out = []
+    gc.disable()
+    try:
+        for i in range(0, len(ys) - n_block + 1, n_block):
+            block = ys[i:i + n_block]
+            t0 = time.perf_counter()
+            for y in block:
+                step(1.0, y)
+            out.append((time.perf_counter() - t0) / n_block * 1e6)
+    finally:
+        gc.enable()
+    time_per_call.best = min(out)
+    return statistics.median(out)
+
+
+# ----------------------------------------------------------------------------- batch
+
+def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block: int):
+    """Closed-loop batch run; returns (controller-only, closed-loop) median scenario-steps/s over blocks."""
+    S = bat.S
+    r = np.ones(S)
+    ctrl_rates, loop_rates = [], []
+    gc.disable()
+    try:
+        for _ in range(0, n_steps, block):
+            t_ctrl = 0.0
+            t0 = time.perf_counter()
+            for _ in range(block):
+                y = plants.output
+                t1 = time.perf_counter()
+                u = bat.step(r, y)
+                t_ctrl += time.perf_counter() - t1
+                plants.step(u)
+            loop_rates.append(S * block / (time.perf_counter() - t0))
+            ctrl_rates.append(S * block / t_ctrl)
+    finally:
+        gc.enable()
+    return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates))
+
+
+def replay_rate(step_fn, Y: np.ndarray, block: int) -> float:
+    """Median scenario-steps/s of step_fn(r, Y[k]) over blocks of the recorded measurements."""
+    S = Y.shape[1]
+    r = np.ones(S)
+    out = []
+    gc.disable()
+    try:
+        for i in range(0, Y.shape[0] - block + 1, block):
+            t0 = time.perf_counter()
+            for k in range(i, i + block):
+                step_fn(r, Y[k])
+            out.append(S * block / (time.perf_counter() - t0))
+    finally:
+        gc.enable()
+    return statistics.median(out), max(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer samples")
+    ap.add_argument("--scenarios", type=int, default=1000)
+    ap.add_argument("--kinds", default="io,fo,ifo", help="comma-separated algorithms (default io,fo,ifo)")
+    args = ap.parse_args(argv)
+    n_block = 100
+    n_samples = 8000 if args.quick else 24000
+    import os
+
+    print(f"# bench_controllers  (numpy {np.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
+          f"load average at start {os.getloadavg()[0]:.2f})\n")
+    print("## Single controller step (Section V, IRID order 7, 8 kHz), median us per step\n")
+    print(f"Replay of the measurements of a closed-loop step run ({n_samples} samples, blocks of {n_block}).\n")
+    print("| algorithm | states | ours (engine) | other engine | naive composed numpy | per-filter stepping | "
+          "pure-Python composed | ours vs naive | ours vs per-filter |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    single = {}
+    kinds = [k.strip() for k in args.kinds.split(",")]
+    for kind in kinds:
+        cfg = config(kind)
+        ys = closed_loop_y(cfg, n_samples)
+        ctrl = ADRCController(cfg)
+        real = ctrl._real
+        other = ADRCController(cfg, engine="numpy" if ctrl.engine == "python" else "python")
+        t_ours = time_per_call(ctrl.step, ys, n_block)
+        best = time_per_call.best
+        t_other = time_per_call(other.step, ys[:n_samples // 3], n_block)
+        t_naive = time_per_call(NaiveComposed(real).step, ys[:n_samples // 3], n_block)
+        t_filt = time_per_call(PerFilter(real).step, ys[:n_samples // 3], n_block)
+        t_py = time_per_call(PythonComposed(real).step, ys[:n_samples // 3], n_block)
+        single[kind] = t_ours
+        print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} ({ctrl.engine}; best {best:.2f}) | "
+              f"{t_other:.2f} ({other.engine}) | "
+              f"{t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | {t_naive / t_ours:.1f}x | {t_filt / t_ours:.1f}x |")
+    if "ifo" in single:
+        print(f"\nIFO-ADRC target <= 5 us: {'met' if single['ifo'] <= 5.0 else 'NOT met'} ({single['ifo']:.2f} us)\n")
+
+    S = args.scenarios
+    rng = np.random.default_rng(0)
+    n_steps, block = (100, 10) if args.quick else (400, 20)
+    print(f"## Batch of {S} scenarios with different gains (omega_o in [400, 1000] rad/s, gains x [0.8, 1.2]) "
+          f"and plants (a_o x [0.5, 2], b x [0.8, 1]: the IFO loop is unstable for b > 1.063 b0), "
+          f"scenario-steps/s\n")
+    print(f"Closed-loop unit step, {n_steps} samples in blocks of {block}: median (best) block; the per-scenario "
+          f"loop and the dense engine replay the recorded measurements.\n")
+    print("| algorithm | BatchADRC (auto): controller | closed loop incl. BatchLTIPlant | dense engine | "
+          "per-scenario loop (100 ADRCController) | auto vs loop |")
+    print("|---|---|---|---|---|---|")
+    rates = {}
+    for kind in kinds:
+        cfgs = [config(kind, omega_o=rng.uniform(400.0, 1000.0), gain_scale=rng.uniform(0.8, 1.2))
+                for _ in range(S)]
+        params = [LTIPlantParams(a=(0.0, A_O * rng.uniform(0.5, 2.0)), b=B0 * rng.uniform(0.8, 1.0), ts_s=TS)
+                  for _ in range(S)]
+        bat = BatchADRC(cfgs)
+        plants = BatchLTIPlant(params)
+        Y = np.zeros((n_steps, S))
+        for k in range(n_steps):  # record the measurements (also warms up)
+            Y[k] = plants.output
+            plants.step(bat.step(np.ones(S), Y[k]))
+        bat.reset()
+        plants.reset()
+        r_ctrl, r_loop = batch_closed_loop(bat, plants, n_steps, block)
+        dense = BatchADRC(cfgs, engine="dense")
+        r_dense = replay_rate(dense.step, Y[:max(n_steps // 4, block)], block)
+        ctrls = [ADRCController(c) for c in cfgs[:100]]
+        Ys = Y[:, :100]
+
+        def loop(r, y, ctrls=ctrls):
+            return [c.step(1.0, yi) for c, yi in zip(ctrls, y.tolist())]
+
+        r_loop_sc = replay_rate(loop, Ys, block)
+        rates[kind] = r_ctrl[0]
+        f = lambda m: f"{m[0]:.3g} ({m[1]:.3g})"  # noqa: E731
+        print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | "
+              f"{r_ctrl[0] / r_loop_sc[0]:.0f}x |")
+    print(f"\nload average at the end {__import__('os').getloadavg()[0]:.2f} (other processes share the CPUs: "
+          f"compare the columns of one run, not runs)")
+    ok = min(rates.values()) >= 3e6
+    print(f"\nbatch target >= 3e6 scenario-steps/s (controller): {'met' if ok else 'NOT met'} ("
+          + ", ".join(f"{k.upper()} {v:.3g}" for k, v in rates.items()) + ")")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,287 @@
+"""ADRC control laws on the IO/FO/IFO-ESO, composed with the observer into one state space.
+
+Continuous laws (z from the ESO of ``ifoadrc_core.observers``, ``b0`` its nominal gain):
+
+    IFO-ADRC (``eq_8_``):   u = (u0 - q_hat - f_hat) / b0,  f_hat = z_{n+1}
+    FO-, IO-ADRC:           u = (u0 - f_hat) / b0
+    u0 (``eq_12``, FO/IFO): kp (r - z1) + sum_{j=1}^{m-2} kd_j (r^(j) - z1^(j)) + r^(n gamma)
+    u0 (``eq_13``, IO):     kp (r - z1) + sum_{j=1}^{m-1} kd_j (r^(j) - z1^(j)) + r^(m)
+
+The IO PD of Section V, ``C_pd(s) = K_ip (1 + K_id s)`` acting on ``r - z1``, is ``kp = K_ip``,
+``kd = (K_ip K_id,)`` (:func:`pd_gains`). Derivatives ``z1^(j)``: the integer differentiator of the
+fractional module (``s^j``, BDF2 by default: exact for quadratics, 0.18 dB / < 0.5 deg at 2000 rad/s,
+8 kHz) applied to the samples of z1; IO also offers ``derivative="observer"`` (Gao's ``z_{j+1}``).
+(The derivative of the ZOH observer's z1 at the sample instant, ``z2 + beta_1 (y_k - z1)``, is not
+used: its one-sample innovation biases it by ``beta_1 ts`` = 26 % at omega_o = 700 rad/s, 8 kHz.)
+Reference derivatives are feed-forward inputs ``dr = (r^(1), ..., r^(p), r^(top))`` of
+:meth:`ADRCController.step` (zero when not given).
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..observers import LinearNetwork, add_eso, integer_ss
+from ..observers._network import SS, Structured
+from ._adrc_config import ADRCConfig
+from ._kernels import _PythonKernel, make_kernel
+
+__all__ = ["ADRCController", "controller_network"]
+
+# ----------------------------------------------------------------------------------------------
+# the composed state space
+
+
+def _dr_names(cfg: ADRCConfig) -> list[str]:
+    return [f"dr{j}" for j in range(1, cfg.n_derivatives + 1)] + ["dr_top"]
+
+
+def controller_network(cfg: ADRCConfig, closed: bool) -> tuple[LinearNetwork, list[dict[str, float]]]:
+    """Block diagram of the controller and its outputs ``[u_cmd, z_1..z_{n+1}, q_hat, u0]``.
+
+    ``closed=False``: external inputs ``[r, y, u, dr...]`` (u = the applied input fed to the ESO);
+    ``closed=True``: inputs ``[r, y, dr...]`` and the ESO is fed the command itself (unsaturated).
+    """
+    e = cfg.eso
+    drn = _dr_names(cfg)
+    net = LinearNetwork(("r", "y") + (() if closed else ("u",)) + tuple(drn))
+    names = add_eso(net, e, u="u", y="y")
+    z = names["z"]
+    p = cfg.n_derivatives
+    if cfg.derivative == "observer":
+        d = [z[j] for j in range(1, p + 1)]
+    else:
+        d = []
+        for j in range(1, p + 1):
+            net.add(f"diff{j}", integer_ss(e, j), [{z[0]: 1.0}], [f"dz1_{j}"])
+            d.append(f"dz1_{j}")
+    u0: dict[str, float] = {"r": cfg.kp, z[0]: -cfg.kp, "dr_top": 1.0}
+    for j, kd in enumerate(cfg.kd, start=1):
+        u0[f"dr{j}"] = u0.get(f"dr{j}", 0.0) + kd
+        u0[d[j - 1]] = u0.get(d[j - 1], 0.0) - kd
+    q = {"q_gamma": 1.0, "q_chi": -1.0} if names["q"] else {}
+    law = {k: v / e.b0 for k, v in u0.items()}
+    law[z[-1]] = law.get(z[-1], 0.0) - 1.0 / e.b0
+    for k, v in q.items():
+        law[k] = law.get(k, 0.0) - v / e.b0
+    if closed:
+        net.add("law", (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1)), [law], ["u"])
+        ucmd: dict[str, float] = {"u": 1.0}
+    else:
+        ucmd = law
+    return net, [ucmd] + [{s: 1.0} for s in z] + [q, u0]
+
+
+class _Realization:
+    """Composed matrices of one configuration (open network for the update, closed for u)."""
+
+    def __init__(self, cfg: ADRCConfig) -> None:
+        self.cfg = cfg
+        net_o, outs_o = controller_network(cfg, closed=False)
+        net_c, outs_c = controller_network(cfg, closed=True)
+        self.open: Structured = net_o.structured(outs_o)
+        self.closed: Structured = net_c.structured(outs_c[:1])
+        self.A, self.B, self.C, self.D = self.open.compose()  # inputs [r, y, u, dr...]
+        Ac, Bc, Cc, Dc = self.closed.compose()  # inputs [r, y, dr...]
+        self.c_u, self.d_u = Cc[0], Dc[0]  # u_cmd = c_u x + d_u [r, y, dr...]
+        self.linear = (Ac, Bc[:, :2], Cc[:1], Dc[:1, :2])
+        self.linear_ff = (Ac, Bc, Cc[:1], Dc[:1])
+        self.K = self.A.shape[0]
+        self.n_dr = cfg.n_derivatives + 1
+
+    def equilibrium(self, r: float, y: float, u: float) -> np.ndarray:
+        """Least-squares (minimum-norm) x with x = A x + B [r, y, u, 0...]."""
+        e = np.zeros(self.B.shape[1])
+        e[:3] = (r, y, u)
+        x, *_ = np.linalg.lstsq(np.eye(self.K) - self.A, self.B @ e, rcond=None)
+        return x
+
+
+# ----------------------------------------------------------------------------------------------
+# the controller
+
+
+class ADRCController:
+    """IO/FO/IFO-ADRC, one sample per :meth:`step` (see the module docstring for the laws).
+
+    A sample: ``u_cmd = c x + d [r, y]`` (the closed-loop command, an explicit function of the state
+    and the current r, y), ``u = clip(u_cmd + fade, u_min, u_max)``, then the state advances with
+    the *applied* u: ``x <- A x + B [r, y, u]`` (the observer sees the limited input: anti-windup).
+
+    ``reconfigure(**changes)`` takes effect at the next :meth:`step`. The new controller's state is
+    the old one if the observer and filters are unchanged (gains of u0, limits), else the recorded
+    ``warm_start_samples`` of (r, y, u) replayed through the new controller (its ESO then holds the
+    estimates it would have from the same plant data). That step outputs exactly what the old
+    controller would have; the difference delta to the new controller fades as
+    ``delta exp(-t/bumpless_tau_s)``, so the switch adds at most ``|delta| (1 - exp(-ts/tau)) <=
+    |delta| ts/tau`` to any sample-to-sample change of u.
+    """
+
+    def __init__(self, config: ADRCConfig, engine: str = "auto") -> None:
+        self._engine = engine
+        self._pending: tuple[ADRCConfig, _Realization] | None = None
+        self._pending_output = None
+        self._set_config(config, _Realization(config), deque())
+        self.reset()
+
+    # ------------------------------------------------------------------ setup
+    def _set_config(self, cfg: ADRCConfig, real: _Realization, hist: deque) -> None:
+        self.config = cfg
+        self._real = real
+        self._K = real.K
+        h = deque(hist, maxlen=cfg.warm_start_samples) if cfg.warm_start_samples else None
+        self._kernel = make_kernel(real.A, real.B, real.c_u, real.d_u, math.exp(-cfg.ts_s / cfg.bumpless_tau_s),
+                                   cfg.u_min, cfg.u_max, h, self._engine)
+        self.step = self._kernel.step  # the per-sample fast path (see ADRCController.step)
+
+    @property
+    def engine(self) -> str:
+        """Per-sample kernel in use: ``"python"`` (generated float code, small K) or ``"numpy"``."""
+        return "python" if isinstance(self._kernel, _PythonKernel) else "numpy"
+
+    def reset(self) -> None:
+        """Controller at rest: all filter states zero, no pending reconfiguration, empty history."""
+        self._kernel.reset()
+        if self._kernel.hist is not None:
+            self._kernel.hist.clear()
+        self._hist_complete = True  # the history reaches back to this reset
+        self._pending = None
+        self._pending_output: tuple | None = None
+        self.step = self._kernel.step
+
+    # ------------------------------------------------------------------ the sample
+    def step(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:  # noqa: F811
+        """One sample: reference r, measurement y (and optionally the reference derivatives
+        ``dr = (r^(1), ..., r^(p), r^(top))``) -> applied command u.
+
+        (Replaced per instance by the kernel's fast path; this body runs only while a
+        reconfiguration is pending.)
+        """
+        dr = self._switch(r, y, dr)
+        self.step = self._kernel.step
+        return self.step(r, y, dr)
+
+    def output(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:
+        """The command of this sample, ``clip(u_cmd + fade)``, without advancing (motulator's
+        ``compute_output``); follow it with :meth:`update` and the input really applied."""
+        if self._pending is not None:
+            dr = self._switch(r, y, dr)
+            self.step = self._kernel.step
+        k = self._kernel
+        u = min(max(k.command(k.state, r, y, k.check_dr(dr)) + k.p[0], k.p[2]), k.p[3])
+        self._pending_output = (r, y, dr)
+        return u
+
+    def update(self, u_applied: float) -> None:
+        """Advance one sample with the input really applied (after limits elsewhere): the ESO is
+        fed ``u_applied``. Uses the r, y (and dr) of the preceding :meth:`output` call."""
+        if self._pending_output is None:
+            raise ValueError("update() is out of order: call output(r, y) first in this sample")
+        r, y, dr = self._pending_output
+        self._pending_output = None
+        self._kernel.general(r, y, dr, u_applied)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def state(self) -> np.ndarray:
+        """State x_k of the next sample (copy), in the coordinates of :meth:`realization`."""
+        return self._kernel.state
+
+    @state.setter
+    def state(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=float).ravel()
+        if x.size != self._K or not np.all(np.isfinite(x)):
+            raise ValueError(f"state of size {x.size} is out of range: expected {self._K} finite values")
+        self._kernel.set_state(x)
+
+    @property
+    def estimates(self) -> dict[str, Any]:
+        """Signals of the last sample: ``z`` (z_1..z_{n+1}), ``f_hat`` (= z_{n+1}), ``q_hat``
+        (IFO; 0 otherwise), ``u0`` and ``u`` (applied)."""
+        x, u, r, y, drv = self._kernel.last()
+        out = self._real.C @ x + self._real.D @ np.concatenate([[r, y, u], drv])
+        n1 = self.config.eso.n + 1
+        z = out[1:1 + n1]
+        return {"z": z, "f_hat": float(z[-1]), "q_hat": float(out[1 + n1]), "u0": float(out[2 + n1]), "u": u}
+
+    def realization(self) -> SS:
+        """``(A, B, C, D)`` of the update: inputs ``[r, y, u_applied, dr...]``, outputs
+        ``[u_cmd, z_1..z_{n+1}, q_hat, u0]`` (u_cmd row evaluated with the given u)."""
+        r = self._real
+        return r.A.copy(), r.B.copy(), r.C.copy(), r.D.copy()
+
+    def linear_realization(self, feedforward: bool = False) -> SS:
+        """Discrete ``(A, B, C, D)`` from ``[r, y]`` to u without limits (u fed back to the ESO).
+
+        ``feedforward=True`` appends the reference-derivative inputs ``dr`` (``r^(1)..r^(p)``,
+        ``r^(top)``); ``r^(top)`` enters u0 with gain 1, so with ``kp = 0`` and ``kd = 0`` it is the
+        loop input u0 itself (the paper's ``Y/U0`` analyses, ``eq_57_``, ``eq_60``).
+        """
+        if feedforward:
+            return tuple(m.copy() for m in self._real.linear_ff)  # type: ignore[return-value]
+        return tuple(m.copy() for m in self._real.linear)  # type: ignore[return-value]
+
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict:
+        # the per-sample closures are rebuilt from the configuration; only evolving values travel
+        return {"config": self.config, "engine": self._engine, "kernel": self._kernel.snapshot(),
+                "hist_complete": self._hist_complete,
+                "pending": None if self._pending is None else self._pending[0]}
+
+    def __setstate__(self, st: dict) -> None:
+        self._engine = st["engine"]
+        self._pending = None
+        self._pending_output = None
+        self._set_config(st["config"], _Realization(st["config"]), deque())
+        self._kernel.restore(st["kernel"])
+        self._hist_complete = st["hist_complete"]
+        if st["pending"] is not None:
+            self._pending = (st["pending"], _Realization(st["pending"]))
+            self.step = self.__class__.step.__get__(self)
+
+    # ------------------------------------------------------------------ reconfiguration
+    def reconfigure(self, **changes: Any) -> None:
+        """Change parameters (observer or controller fields, see :meth:`ADRCConfig.replace`) at the
+        next step boundary without a bump. Invalid changes raise ``ValueError`` here and leave the
+        controller unchanged."""
+        base = self._pending[0] if self._pending is not None else self.config
+        new = base.replace(**changes)
+        if new.ts_s != self.config.ts_s:
+            raise ValueError(f"ts_s={new.ts_s!r} is out of range: the sampling period cannot change at run time "
+                             f"(it is {self.config.ts_s!r} s)")
+        self._pending = (new, _Realization(new))
+        self.step = self.__class__.step.__get__(self)
+
+    def _switch(self, r: float, y: float, dr: Sequence[float] | None) -> np.ndarray | None:
+        new_cfg, real = self._pending  # type: ignore[misc]
+        self._pending = None
+        k = self._kernel
+        drv = k.check_dr(dr)  # type: ignore[union-attr]
+        x_old = k.state
+        u_old = k.command(x_old, r, y, drv) + k.p[0]
+        hist = k.hist if k.hist is not None else deque()
+        complete = self._hist_complete and (k.hist is None or len(hist) < (hist.maxlen or 0))
+        old = self._real
+        if real.A.shape == old.A.shape and np.array_equal(real.A, old.A) and np.array_equal(real.B, old.B):
+            x = x_old  # same observer and filters (e.g. only kp, kd or limits changed): keep the state
+        elif len(hist):
+            # replay the record through the new controller: from rest if it reaches back to the
+            # reset, else from the new controller's equilibrium for the oldest recorded inputs
+            x = np.zeros(real.K) if complete else real.equilibrium(*hist[0])
+            A, Bm = real.A, real.B[:, :3]
+            for e in hist:
+                x = A @ x + Bm @ np.asarray(e)
+        else:
+            x = real.equilibrium(r, y, k.last()[1])
+        self._set_config(new_cfg, real, hist)
+        self._hist_complete = complete and (self._kernel.hist is None or len(hist) <= (self._kernel.hist.maxlen or 0))
+        self._kernel.set_state(x)
+        drn = np.zeros(real.n_dr)
+        drn[-1] = drv[-1]
+        p = min(real.n_dr, drv.size) - 1
+        drn[:p] = drv[:p]
+        self._kernel.p[0] = u_old - self._kernel.command(x, r, y, drn)
+        return None if dr is None else drn

@@ -1,0 +1,230 @@
+"""IO-, FO- and IFO-ESO as one discrete state space (the realization is documented in ``__init__``).
+
+Continuous laws (``e = y - z_1``, ``rho = gamma`` for FO/IFO, 1 for IO):
+
+    z_i^(rho)     = z_{i+1} + beta_i e                       i = 1 .. n-1
+    z_n^(rho)     = z_{n+1} + b0 u + [IFO] q_hat + beta_n e
+    z_{n+1}^(rho) = beta_{n+1} e
+    q_hat = z_n^(gamma) - z_n^(chi),  chi = m - (n-1) gamma        (IFO only, ``eq:ABC``)
+
+``eq:IO-ESO2`` (IO), ``eq_56`` (FO), ``eq_10`` (IFO).
+"""
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..fractional import discretize
+from ._config import ESOConfig
+from ._network import SS, LinearNetwork, series
+
+__all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_ss", "continuous_freqresp",
+           "ss_freqresp"]
+
+
+@functools.lru_cache(maxsize=256)
+def _discretize_cached(r: float, ts_s: float, method: str, order: int | None,
+                       options: tuple[tuple[str, Any], ...]) -> tuple[SS, int]:
+    f = discretize(r, ts_s, method, None if method == "gl" else order, **dict(options))
+    A, B, C, D = f.ss
+    for m in (A, B, C, D):
+        m.setflags(write=False)
+    return (A, B, C, D), f.integer_order
+
+
+def fractional_ss(cfg: ESOConfig, r: float) -> SS:
+    """Realization ``(A, B, C, D)`` of the configured discretization of ``s^r``."""
+    ss, _ = _discretize_cached(float(r), cfg.ts_s, cfg.method, cfg.order, cfg.fractional_options)
+    return tuple(m.copy() for m in ss)  # type: ignore[return-value]
+
+
+def integer_ss(cfg: ESOConfig, k: int) -> SS:
+    """Realization of the integer operator ``s^k`` by the configured integer rule (``bdf2`` default)."""
+    opts = tuple((key, v) for key, v in cfg.fractional_options if key == "integer_rule")
+    ss, _ = _discretize_cached(float(k), cfg.ts_s, "irid", 7, opts)
+    return tuple(m.copy() for m in ss)  # type: ignore[return-value]
+
+
+def _integrator(cfg: ESOConfig) -> SS:
+    """``1/s^gamma``: direct (``faithful``) or ``(1/s) s^(1-gamma)`` (``integral``, pole at z = 1)."""
+    g = cfg.rho
+    if cfg.realization == "integral":
+        return series(fractional_ss(cfg, 1.0 - g), integer_ss(cfg, -1))
+    return fractional_ss(cfg, -g)
+
+
+def _differentiator(cfg: ESOConfig) -> SS:
+    """``s^gamma``: the exact inverse of :func:`_integrator` (same fit, same integer rule)."""
+    g = cfg.rho
+    if cfg.realization == "integral":
+        return series(fractional_ss(cfg, g - 1.0), integer_ss(cfg, 1))
+    return fractional_ss(cfg, g)
+
+
+def _zoh_io(cfg: ESOConfig) -> SS:
+    """Exact ZOH discretization of the linear ESO, inputs [u, y] held over a sample; outputs
+    z_1..z_{m+1} (no feedthrough: z[k] depends on u and y up to k-1)."""
+    m = cfg.m
+    k = m + 1
+    beta = np.array(cfg.betas)
+    Ac = np.eye(k, k=1)
+    Ac[:, 0] -= beta
+    Bc = np.zeros((k, 2))
+    Bc[m - 1, 0] = cfg.b0
+    Bc[:, 1] = beta
+    big = np.zeros((k + 2, k + 2))
+    big[:k, :k] = Ac * cfg.ts_s
+    big[:k, k:] = Bc * cfg.ts_s
+    e = expm(big)
+    return e[:k, :k], e[:k, k:], np.eye(k), np.zeros((k, 2))
+
+
+def add_eso(net: LinearNetwork, cfg: ESOConfig, u: str = "u", y: str = "y") -> dict[str, Any]:
+    """Add the observer of ``cfg`` to ``net`` (inputs ``u``, ``y`` must be signals of ``net``).
+
+    Returns ``{"z": [names of z_1..z_{n+1}], "q": "q" (IFO: q_hat = q_gamma - q_chi) or None}``.
+    """
+    n = cfg.n
+    z = [f"z{i}" for i in range(1, n + 2)]
+    if cfg.kind == "io":
+        net.add("eso", _zoh_io(cfg), [{u: 1.0}, {y: 1.0}], z)
+        return {"z": z, "q": None}
+    beta = cfg.betas
+    integ = _integrator(cfg)
+    e = {y: 1.0, z[0]: -1.0}
+    for i in range(1, n + 2):
+        expr: dict[str, float] = {}
+        if i <= n:
+            expr[z[i]] = 1.0
+        for sig, c in e.items():
+            expr[sig] = expr.get(sig, 0.0) + beta[i - 1] * c
+        if i == n:
+            expr[u] = expr.get(u, 0.0) + cfg.b0
+            if cfg.kind == "ifo":
+                expr["q_gamma"] = 1.0
+                expr["q_chi"] = -1.0
+        net.add(f"row{i}", integ, [expr], [z[i - 1]])
+    q = None
+    if cfg.kind == "ifo":
+        chi = cfg.chi
+        net.add("s_gamma", _differentiator(cfg), [{z[n - 1]: 1.0}], ["q_gamma"])
+        k = math.floor(chi) if chi != math.floor(chi) else int(chi)
+        if chi == k:
+            net.add("s_chi", integer_ss(cfg, k), [{z[n - 1]: 1.0}], ["q_chi"])
+        else:
+            # the integer part (a double pole at z = 0 for BDF2) is kept a separate block so that the
+            # fractional block stays diagonalizable for the batch form
+            net.add("s_chi_frac", fractional_ss(cfg, chi - k), [{z[n - 1]: 1.0}], ["zn_chi_frac"])
+            if k:
+                net.add("s_chi_int", integer_ss(cfg, k), [{"zn_chi_frac": 1.0}], ["q_chi"])
+            else:  # pragma: no cover - chi > gamma > 0 and chi < 1 gives k = 0
+                net.add("s_chi_id", (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1)),
+                        [{"zn_chi_frac": 1.0}], ["q_chi"])
+        q = "q"
+    return {"z": z, "q": q}
+
+
+def _q_expr(names: dict[str, Any]) -> dict[str, float]:
+    return {"q_gamma": 1.0, "q_chi": -1.0} if names["q"] else {}
+
+
+def continuous_freqresp(cfg: ESOConfig, w_rad_s: np.ndarray) -> np.ndarray:
+    """Continuous-time response of the observer law at ``s = j w``: array (n+2, 2, N) of
+    ``[Z_1..Z_{n+1}, Q_hat] / [U, Y]`` (Q_hat = 0 for IO/FO), from the equations in the module
+    docstring solved per frequency."""
+    w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
+    n, rho = cfg.n, cfg.rho
+    sr = (1j * w) ** rho if cfg.kind == "io" else w ** rho * np.exp(0.5j * np.pi * rho)
+    beta = cfg.betas
+    k = n + 2  # unknowns z_1..z_{n+1}, q
+    M = np.zeros((w.size, k, k), dtype=complex)
+    R = np.zeros((w.size, k, 2), dtype=complex)
+    for i in range(n + 1):
+        M[:, i, i] += sr
+        if i < n:
+            M[:, i, i + 1] -= 1.0
+        M[:, i, 0] += beta[i]
+        R[:, i, 1] = beta[i]
+    R[:, n - 1, 0] = cfg.b0
+    M[:, n + 1, n + 1] = 1.0
+    if cfg.kind == "ifo":
+        M[:, n - 1, n + 1] -= 1.0
+        chi = cfg.chi
+        schi = w ** chi * np.exp(0.5j * np.pi * chi)
+        M[:, n + 1, n - 1] = -(sr - schi)
+    sol = np.linalg.solve(M, R)
+    return np.moveaxis(sol, 0, -1)
+
+
+class DiscreteESO:
+    """A discrete IO/FO/IFO-ESO: one state space ``x[k+1] = A x + B [u; y]``, ``[z; q_hat] = C x + D [u; y]``.
+
+    ``estimate(u, y)`` gives the estimates of the current sample (FO/IFO: the fractional
+    integrators pass part of their current input, so they depend on u[k]; IO (ZOH): D = 0),
+    ``update(u, y)`` advances one sample; ``step`` does both. Give the *applied* u (after limits).
+    """
+
+    def __init__(self, cfg: ESOConfig) -> None:
+        self.config = cfg
+        net = LinearNetwork(("u", "y"))
+        names = add_eso(net, cfg)
+        outs = [{s: 1.0} for s in names["z"]] + [_q_expr(names)]
+        self.ss = net.compose(outs)
+        self._A, self._B, self._C, self._D = self.ss
+        self.x = np.zeros(self._A.shape[0])
+
+    @property
+    def state_dim(self) -> int:
+        """Number of states of the composed realization."""
+        return self._A.shape[0]
+
+    def reset(self) -> None:
+        """Observer at rest (all filter states zero)."""
+        self.x[:] = 0.0
+
+    def estimate(self, u: float, y: float) -> np.ndarray:
+        """``[z_1, ..., z_{n+1}, q_hat]`` of the current sample for input u[k] and measurement y[k]."""
+        return self._C @ self.x + self._D[:, 0] * u + self._D[:, 1] * y
+
+    def update(self, u: float, y: float) -> None:
+        """Advance one sample with the applied input u[k] and the measurement y[k]."""
+        self.x = self._A @ self.x + self._B[:, 0] * u + self._B[:, 1] * y
+
+    def step(self, u: float, y: float) -> np.ndarray:
+        """``estimate(u, y)`` then ``update(u, y)``; returns the estimate of this sample."""
+        out = self.estimate(u, y)
+        self.update(u, y)
+        return out
+
+    def freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
+        """Discrete response at ``z = exp(j w ts)``: array (n+2, 2, N) of ``[z; q_hat] / [u; y]``."""
+        return ss_freqresp(self.ss, w_rad_s, self.config.ts_s)
+
+    def continuous_freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
+        """The continuous-time law's response (see :func:`continuous_freqresp`)."""
+        return continuous_freqresp(self.config, w_rad_s)
+
+    @property
+    def poles(self) -> np.ndarray:
+        """Eigenvalues of A (z-plane)."""
+        return np.linalg.eigvals(self._A)
+
+
+def ss_freqresp(ss: SS, w_rad_s: np.ndarray, ts_s: float) -> np.ndarray:
+    """``C (zI - A)^-1 B + D`` at ``z = exp(j w ts)``: array (outputs, inputs, N)."""
+    w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
+    A, B, C, D = ss
+    k = A.shape[0]
+    z = np.exp(1j * w * ts_s)
+    mats = z[:, None, None] * np.eye(k)[None] - A[None]
+    sol = np.linalg.solve(mats, np.broadcast_to(B, (w.size,) + B.shape))
+    return np.moveaxis(C[None] @ sol + D[None], 0, -1)
+
+
+def make_observer(cfg: ESOConfig) -> DiscreteESO:
+    """Build the discrete observer of ``cfg``."""
+    return DiscreteESO(cfg)

@@ -1,0 +1,227 @@
+"""LTI plant ``G(s) = b / (s^m + a_{m-1} s^{m-1} + ... + a_0)`` (``eq_6``) with a disturbance, exact ZOH.
+
+Continuous law (``eq_7``), states ``x = (y, y', ..., y^(m-1))``:
+
+    y^(m) = -a_{m-1} y^(m-1) - ... - a_0 y + b u + d_in          (input side, d at the m-th derivative)
+    y_meas = y + d_out                                             (output side)
+
+Both u and d_in are held over a sample (ZOH), so ``x[k+1] = Phi x[k] + Gamma (b u[k] + d_in[k])``
+is exact (``Phi = exp(A ts)``, ``Gamma = int_0^ts exp(A t) dt e_m``, from one matrix exponential).
+Sample convention: ``y_k = output`` is measured, u_k computed, then ``step(u_k)`` advances one ts.
+The Section V plant ``b/(s (s + a_o))`` (``eq_53_``) is :meth:`LTIPlant.section5`.
+"""
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from ..observers._config import check_real
+
+__all__ = ["LTIPlantParams", "LTIPlant", "BatchLTIPlant", "zoh_matrices", "DISTURBANCE_SIDES"]
+
+DISTURBANCE_SIDES = ("input", "output")
+
+
+@dataclass(frozen=True)
+class LTIPlantParams:
+    """``b / (s^m + a_{m-1} s^{m-1} + ... + a_0)``.
+
+    a : ``(a_0, a_1, ..., a_{m-1})`` (m = len(a) >= 1); Section V: ``(0, a_o)``.
+    b : high-frequency gain (nonzero), units of y / (u s^m).
+    ts_s : sampling period of the ZOH discretization, s.
+    disturbance_side : ``"input"`` (d added to y^(m) as in ``eq_7``, i.e. an input disturbance
+        d/b) or ``"output"`` (d added to the measured y).
+    """
+
+    a: tuple[float, ...]
+    b: float
+    ts_s: float
+    disturbance_side: str = "input"
+
+    def __post_init__(self) -> None:
+        a = tuple(self.a) if not isinstance(self.a, numbers.Real) else (self.a,)
+        if len(a) < 1:
+            raise ValueError("a=() is out of range: the plant needs m >= 1 coefficients a_0..a_{m-1}")
+        object.__setattr__(self, "a", tuple(check_real(f"a[{i}]", v, "plant coefficients must be finite")
+                                            for i, v in enumerate(a)))
+        b = check_real("b", self.b, "the plant gain b must be a finite nonzero number")
+        if b == 0.0:
+            raise ValueError("b=0.0 is out of range: the plant gain b must be a finite nonzero number")
+        object.__setattr__(self, "b", b)
+        ts = check_real("ts_s", self.ts_s, "the sampling period must be a finite number > 0 s")
+        if ts <= 0:
+            raise ValueError(f"ts_s={self.ts_s!r} is out of range: the sampling period must be a finite number > 0 s")
+        object.__setattr__(self, "ts_s", ts)
+        if self.disturbance_side not in DISTURBANCE_SIDES:
+            raise ValueError(f"disturbance_side={self.disturbance_side!r} is out of range: choose 'input' or 'output'")
+
+    @property
+    def m(self) -> int:
+        """Plant order."""
+        return len(self.a)
+
+    def continuous_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, B, C, D)`` of the continuous plant in the states (y, ..., y^(m-1)), input u."""
+        m = self.m
+        A = np.zeros((m, m))
+        A[:-1, 1:] = np.eye(m - 1)
+        A[-1, :] = -np.asarray(self.a)
+        B = np.zeros((m, 1))
+        B[-1, 0] = self.b
+        C = np.zeros((1, m))
+        C[0, 0] = 1.0
+        return A, B, C, np.zeros((1, 1))
+
+    def freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
+        """Continuous ``G(j w)``."""
+        s = 1j * np.asarray(w_rad_s, dtype=float)
+        return self.b / (s ** self.m + sum(a * s ** i for i, a in enumerate(self.a)))
+
+
+def zoh_matrices(p: LTIPlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gamma)``: exact ZOH of the plant, ``x[k+1] = Phi x + Gamma v``, v = b u + d_in held."""
+    A, _, _, _ = p.continuous_ss()
+    m = p.m
+    big = np.zeros((m + 1, m + 1))
+    big[:m, :m] = A * p.ts_s
+    big[m - 1, m] = p.ts_s
+    e = expm(big)
+    return e[:m, :m], e[:m, m].copy()
+
+
+def _advance_function(phi: np.ndarray, gam: np.ndarray):
+    """``x -> Phi x + Gamma v`` as straight-line pure-Python code (m is small: faster than numpy)."""
+    m = phi.shape[0]
+    args = ", ".join(f"x{j}" for j in range(m))
+    rows = []
+    for i in range(m):
+        terms = [f"{float(phi[i, j])!r}*x{j}" for j in range(m) if phi[i, j] != 0.0]
+        terms.append(f"{float(gam[i])!r}*v")
+        rows.append(" + ".join(terms))
+    src = f"def advance(x, v):\n    {args}, = x\n    return [{', '.join(rows)}]\n"
+    ns: dict = {}
+    exec(compile(src, "<LTIPlant.advance>", "exec"), ns)
+    return ns["advance"]
+
+
+class LTIPlant:
+    """Sampled LTI plant (see the module docstring).
+
+    ``output`` is y_k (measured, with an output disturbance if that side is chosen); ``step(u, d)``
+    advances one sample under ZOH u_k (and d_k) and returns y_{k+1}. The disturbance is ``d`` given
+    to :meth:`step` (default 0) plus ``disturbance(t_k)`` if a function of time (s) was given.
+    """
+
+    def __init__(self, params: LTIPlantParams, disturbance: Callable[[float], float] | None = None,
+                 x0: Sequence[float] | None = None) -> None:
+        self.params = params
+        self._phi, self._gam = zoh_matrices(params)
+        self._b = params.b
+        self._d_fun = disturbance
+        self._out = params.disturbance_side == "output"
+        self._x0 = np.zeros(params.m) if x0 is None else np.asarray(x0, dtype=float).copy()
+        if self._x0.shape != (params.m,):
+            raise ValueError(f"x0 of shape {self._x0.shape} is out of range: expected {params.m} values "
+                             f"(y, ..., y^(m-1))")
+        self._advance = _advance_function(self._phi, self._gam)
+        self.reset()
+
+    @classmethod
+    def section5(cls, ts_s: float = 1.0 / 8000.0, a_o: float = 26.08, b: float = 383.635,
+                 disturbance: Callable[[float], float] | None = None,
+                 disturbance_side: str = "input") -> "LTIPlant":
+        """The Section V plant ``b / (s (s + a_o))`` (``eq_53_``: a_1 = a_o, a_0 = 0)."""
+        return cls(LTIPlantParams(a=(0.0, a_o), b=b, ts_s=ts_s, disturbance_side=disturbance_side), disturbance)
+
+    def reset(self) -> None:
+        """Back to x0 at t = 0."""
+        self._x = self._x0.tolist()
+        self._k = 0
+        self._d_out = 0.0
+
+    @property
+    def t_s(self) -> float:
+        """Time of the current sample, s."""
+        return self._k * self.params.ts_s
+
+    @property
+    def state(self) -> np.ndarray:
+        """``(y, y', ..., y^(m-1))`` at the current sample (without output disturbance)."""
+        return np.array(self._x)
+
+    @property
+    def output(self) -> float:
+        """Measured y_k (plus the output disturbance when ``disturbance_side="output"``)."""
+        if not self._out:
+            return self._x[0]
+        y = self._x[0] + self._d_out
+        if self._d_fun is not None:
+            y += self._d_fun(self.t_s)
+        return y
+
+    def step(self, u: float, d: float = 0.0) -> float:
+        """Advance one sample with u_k held; returns y_{k+1}.
+
+        Input side: d_k (plus ``disturbance(t_k)``) is held with u_k. Output side: d is the output
+        disturbance of the new sample k+1 (``disturbance(t_{k+1})`` is added by ``output``).
+        """
+        if self._out:
+            v = self._b * u
+            self._d_out = d
+        else:
+            v = self._b * u + d
+            if self._d_fun is not None:
+                v += self._d_fun(self.t_s)
+        self._x = self._advance(self._x, v)
+        self._k += 1
+        return self.output
+
+    def simulate(self, u: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
+        """Outputs y_1..y_N for the input sequence u_0..u_{N-1} (continues the state)."""
+        u = np.asarray(u, dtype=float)
+        dd = np.zeros_like(u) if d is None else np.asarray(d, dtype=float)
+        return np.array([self.step(ui, di) for ui, di in zip(u, dd)])
+
+
+class BatchLTIPlant:
+    """Many LTI plants of the same order m, stepped together: ``step(u (S,), d (S,)) -> y (S,)``."""
+
+    def __init__(self, params: Sequence[LTIPlantParams]) -> None:
+        params = list(params)
+        if not params:
+            raise ValueError("params=[] is out of range: give at least one plant")
+        m = params[0].m
+        if any(p.m != m for p in params) or any(p.ts_s != params[0].ts_s for p in params):
+            raise ValueError("params is out of range: all plants of a batch need the same order m and ts_s")
+        if any(p.disturbance_side != "input" for p in params):
+            raise ValueError("disturbance_side is out of range: the batch plant models input disturbances only")
+        self.params = params
+        mats = [zoh_matrices(p) for p in params]
+        self._phi = np.stack([m_[0] for m_ in mats])
+        self._gam = np.stack([m_[1] for m_ in mats])
+        self._b = np.array([p.b for p in params])
+        self._x = np.zeros((len(params), m))
+
+    def reset(self) -> None:
+        """All plants at rest."""
+        self._x[:] = 0.0
+
+    @property
+    def output(self) -> np.ndarray:
+        """y_k of every plant (copy)."""
+        return self._x[:, 0].copy()
+
+    def step(self, u: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
+        """Advance every plant one sample; returns y_{k+1}."""
+        v = self._b * u if d is None else self._b * u + d
+        x = self._x
+        m = x.shape[1]
+        new = self._gam * v[:, None]
+        for j in range(m):
+            new += self._phi[:, :, j] * x[:, j:j + 1]
+        self._x = new
+        return new[:, 0].copy()

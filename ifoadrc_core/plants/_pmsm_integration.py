@@ -1,0 +1,109 @@
+"""Integrators of the PMSM state x = (i_d, i_q, ω_m, θ_m) over one step h (see ``_pmsm``).
+
+Coefficients ``coef = (R/L_d, p L_q/L_d, R/L_q, p L_d/L_q, p ψ_f/L_q, 1.5 p ψ_f/J,
+1.5 p (L_d - L_q)/J, B/J, 1/J)``; inputs a = u_d/L_d, c = u_q/L_q, tl = (T_L + friction)/J;
+``free`` = 0 holds ω (locked or sticking rotor).
+
+* :func:`etd_tables` / :func:`etd2_advance`: exact discretization of the linear part
+  x' = A x + B u (R, back-EMF ψ_f ω_e, torque, B, θ' = ω) and the second-order exponential
+  Runge-Kutta scheme of Cox & Matthews (ETD2RK) for the bilinear rest
+  N = (p L_q ω i_q / L_d, -p L_d ω i_d / L_q, 1.5 p (L_d - L_q) i_d i_q / J).
+* :func:`rk4_advance`: classic RK4 on the full nonlinear model.
+"""
+from __future__ import annotations
+
+__all__ = ["etd_tables", "etd2_advance", "rk4_advance", "expm_taylor"]
+
+
+def expm_taylor(m):
+    """e^M by scaling and squaring with a degree-18 Taylor polynomial (scaled norm <= 0.5:
+    truncation < 1e-22 relative). For the small, well-scaled matrices here it agrees with
+    ``scipy.linalg.expm`` to rounding and is much cheaper to call per motor build."""
+    import numpy as np
+
+    norm = float(np.max(np.sum(np.abs(m), axis=1)))
+    s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    a = m / (2.0 ** s)
+    term = np.eye(m.shape[0])
+    e = term.copy()
+    for k in range(1, 19):
+        term = term @ a / k
+        e = e + term
+    for _ in range(s):
+        e = e @ e
+    return e
+
+
+def etd_tables(coef: tuple[float, ...], h: float, free: float) -> tuple[float, ...]:
+    """Entries of Φ = e^{Ah}, Γ1 = ∫_0^h e^{As} ds and Γ2 = (1/h)∫_0^h e^{As}(h - s) ds that the
+    step uses: (Φ, Γ1, Γ2) of the i_d row, then for each of Φ, Γ1, Γ2 the (i_q, ω, θ) rows
+    against the (i_q, ω) columns. One 12x12 matrix exponential (:func:`expm_taylor`)."""
+    import numpy as np
+
+    rd, _, rq, _, ce, kt, _, bj, _ = coef
+    a = np.zeros((4, 4))
+    a[0, 0] = -rd
+    a[1, 1], a[1, 2] = -rq, -ce
+    a[2, 1], a[2, 2] = kt * free, -bj * free
+    a[3, 2] = 1.0
+    m = np.zeros((12, 12))
+    m[0:4, 0:4] = a
+    m[0:4, 4:8] = np.eye(4)
+    m[4:8, 8:12] = np.eye(4)
+    e = expm_taylor(m * h)
+    phi, g1, g2 = e[0:4, 0:4], e[0:4, 4:8], e[0:4, 8:12] / h
+    out = [phi[0, 0], g1[0, 0], g2[0, 0]]
+    for mat in (phi, g1, g2):
+        out += [mat[1, 1], mat[1, 2], mat[2, 1], mat[2, 2], mat[3, 1], mat[3, 2]]
+    return tuple(float(v) for v in out)
+
+
+def etd2_advance(tab: tuple[float, ...], coef: tuple[float, ...], x: tuple[float, float, float, float],
+                 a: float, c: float, tl: float, free: float, substeps: int) -> tuple[float, float, float, float]:
+    """ETD2RK steps: predictor with N held, corrector with N varying linearly over the step."""
+    cdq, cqd, krel = coef[1], coef[3], coef[6]
+    (pdd, gdd, hdd, pqq, pqw, pwq, pww, ptq, ptw, gqq, gqw, gwq, gww, gtq, gtw,
+     hqq, hqw, hwq, hww, htq, htw) = tab
+    i_d, i_q, w, th = x
+    for _ in range(substeps):
+        n_d = cdq * w * i_q
+        n_q = -cqd * w * i_d
+        n_w = free * (krel * i_d * i_q - tl)
+        vd = a + n_d
+        vq = c + n_q
+        d1 = pdd * i_d + gdd * vd
+        q1 = pqq * i_q + pqw * w + gqq * vq + gqw * n_w
+        w1 = pwq * i_q + pww * w + gwq * vq + gww * n_w
+        t1 = th + ptq * i_q + ptw * w + gtq * vq + gtw * n_w
+        dn_d = cdq * w1 * q1 - n_d
+        dn_q = -cqd * w1 * d1 - n_q
+        dn_w = free * krel * (d1 * q1 - i_d * i_q)
+        i_d = d1 + hdd * dn_d
+        i_q = q1 + hqq * dn_q + hqw * dn_w
+        w = w1 + hwq * dn_q + hww * dn_w
+        th = t1 + htq * dn_q + htw * dn_w
+    return i_d, i_q, w, th
+
+
+def rk4_advance(coef: tuple[float, ...], x: tuple[float, float, float, float], a: float, c: float, tl: float,
+                free: float, h: float, substeps: int) -> tuple[float, float, float, float]:
+    """Classic RK4 steps of size h on the nonlinear dq model."""
+    rd, cdq, rq, cqd, ce, kt, krel, bj, _ = coef
+    h2, h6 = 0.5 * h, h / 6.0
+    i_d, i_q, w, th = x
+
+    def f(d: float, q: float, w: float) -> tuple[float, float, float]:
+        return (a - rd * d + cdq * w * q,
+                c - rq * q - cqd * w * d - ce * w,
+                free * (kt * q + krel * d * q - bj * w - tl))
+
+    for _ in range(substeps):
+        k1 = f(i_d, i_q, w)
+        k2 = f(i_d + h2 * k1[0], i_q + h2 * k1[1], w + h2 * k1[2])
+        k3 = f(i_d + h2 * k2[0], i_q + h2 * k2[1], w + h2 * k2[2])
+        k4 = f(i_d + h * k3[0], i_q + h * k3[1], w + h * k3[2])
+        th += h6 * (6.0 * w + h * (k1[2] + k2[2] + k3[2]))  # θ' = ω along the RK4 stages of ω
+        i_d += h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+        i_q += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+        w += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+    return i_d, i_q, w, th
