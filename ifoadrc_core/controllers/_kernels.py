@@ -46,6 +46,13 @@ class _Base:
         d = self.d
         return float(self.c @ x) + float(d[0]) * r + float(d[1]) * y + float(d[2:] @ drv)
 
+    def check_dr(self, dr) -> np.ndarray:
+        drv = np.zeros(self.n_dr) if dr is None else np.asarray(dr, dtype=float).ravel()
+        if drv.size != self.n_dr:
+            raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
+                             f"(r^(1)..r^(p), r^(top))")
+        return drv
+
     def _limit(self, u: float) -> float:
         p = self.p
         if p[0]:
@@ -124,13 +131,6 @@ class _NumpyKernel(_Base):
         if self.hist is not None:
             self.hist.append((r, y, u))
         return u
-
-    def check_dr(self, dr) -> np.ndarray:
-        drv = np.zeros(self.n_dr) if dr is None else np.asarray(dr, dtype=float).ravel()
-        if drv.size != self.n_dr:
-            raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
-                             f"(r^(1)..r^(p), r^(top))")
-        return drv
 
     @property
     def state(self) -> np.ndarray:
@@ -212,7 +212,7 @@ class _PythonKernel(_Base):
         self.step: Callable[..., float] = ns["step"]
 
     def general(self, r: float, y: float, dr, u_applied: float | None = None) -> float:
-        drv = _NumpyKernel.check_dr(self, dr)  # type: ignore[arg-type]
+        drv = self.check_dr(dr)
         x = np.array(self.s)
         u = self._limit(self.command(x, r, y, drv))
         if u_applied is not None:

@@ -14,6 +14,7 @@ STUDIES: dict[str, tuple[str, str]] = {
     "section5": ("ifoadrc_core.reports.section5",
                  "Section V: IO/FO/IFO-ADRC on b/(s(s+a_o)): margins, fair PD, table_1, figures"),
     "section6": ("ifoadrc_core.reports.section6", "Section VI: PMSM speed servo, table_2, plant fit, load, robustness"),
+    "observers": ("ifoadrc_core.reports.observers_study", "ESO/ADRC: integral action, Y/U0, b/b0 limits, th_IFO-ESO, bumpless switch, |u/y|"),
 }
 
 

@@ -1,0 +1,392 @@
+"""Section VI of the paper in simulation: the PMSM speed servo with IO-, FO- and IFO-ADRC.
+
+``ifoadrc study section6 --out DIR [--amplitude RPM] [--quick]`` writes to DIR:
+``results.json``; ``table_2.md``/``.csv`` (paper configuration) and ``table_2_integral.md``/``.csv``
+(FO/IFO with the integral-action realization of the observer); ``load_rejection.md``,
+``robustness.md`` and ``robustness_compact.md``, ``saturation.md``, ``summary.md``; figures
+``figure_11.png`` (IO-ADRC, K), ``figure_12.png`` (FO-ADRC), ``figure_14.png`` (IFO-ADRC),
+``figure_23.png`` (the three at K = 1), ``plant_fit.png``, ``load_rejection.png``, ``saturation.png``.
+
+Every run starts from rest with a reset controller: step 0 -> amplitude (default 1000 r/min),
+PMSM + dq PI current loop (16 kHz) + speed-loop ADRC (8 kHz) on the default motor
+(``ifoadrc_core.motors``), gain scale K in {0.6, 1.0, 1.4} on K_fp and K_ip. Metrics are
+computed on the speed feedback n_f (the loop's output in `eq_45`), normalized by the amplitude,
+with ``ifoadrc_core.metrics``. Nothing is tuned: the parameters are the paper's.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..controllers import CurrentLoopConfig, current_loop_bandwidth, current_loop_response
+from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, \
+    render_markdown, step_metrics, step_row
+from ..motors import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, speed_loop_b0, \
+    speed_loop_plant
+from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
+from . import _section6_figures as fig
+
+ALGORITHMS = ("io", "fo", "ifo")
+LABEL = fig.LABEL
+TS = 1.0 / SECTION6["current_loop_rate_hz"]
+
+
+def _progress(msg: str) -> None:
+    print(f"[section6 {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def _variants(realization: str) -> list[tuple[str, str]]:
+    """(algorithm, realization) pairs: IO has no fractional realization."""
+    return [("io", "faithful")] + [(a, realization) for a in ("fo", "ifo")]
+
+
+def _metrics_row(alg: str, k: float, trace: Any, amplitude: float, realization: str) -> dict[str, Any]:
+    y = trace.speed_rpm / amplitude
+    m = step_metrics(trace.t_s, y, 1.0)
+    mt = step_metrics(trace.t_s, trace.speed_true_rpm / amplitude, 1.0)
+    return step_row(alg, k, m, realization=realization, peak_rpm=m.peak * amplitude,
+                    steady_state_error_rpm=m.steady_state_error * amplitude,
+                    overshoot_true_speed_pct=mt.overshoot_pct,
+                    max_iq_ref_A=float(np.max(np.abs(trace.i_q_ref_A))),
+                    current_limited_fraction=float(np.mean(np.abs(trace.i_q_ref_A)
+                                                           >= 0.999 * MOTOR_60ST_M00630C.current_limit_A)))
+
+
+def step_tables(amplitude: float, duration: float, scales: tuple[float, ...], realization: str,
+                processes: int) -> tuple[list[dict[str, Any]], dict[str, float], dict[str, Any]]:
+    pairs = [(a, r, k) for a, r in _variants(realization) for k in scales]
+    scs = [section6_scenario(a, k, step_rpm=amplitude, duration_s=duration, realization=r) if a != "io"
+           else section6_scenario(a, k, step_rpm=amplitude, duration_s=duration) for a, r, k in pairs]
+    traces = run_batch(scs, processes=processes)
+    rows = [_metrics_row(a, k, tr, amplitude, r) for (a, r, k), tr in zip(pairs, traces)]
+    fl = {a: overshoot_fluctuation([r["peak"] for r in rows if r["algorithm"] == a], 1.0) for a in ALGORITHMS}
+    return rows, fl, {(a, k): tr for (a, _, k), tr in zip(pairs, traces)}
+
+
+def load_rejection(amplitude: float, realization: str, load_N_m: float, t_load: float, duration: float,
+                   processes: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    pairs = _variants(realization)
+    scs = [section6_scenario(a, 1.0, step_rpm=amplitude, duration_s=duration,
+                             load_torque_N_m=Step(t_load, 0.0, load_N_m), **({} if a == "io" else {"realization": r}))
+           for a, r in pairs]
+    traces = run_batch(scs, processes=processes)
+    rows = []
+    for (a, r), tr in zip(pairs, traces):
+        t, n = tr.t_s, tr.speed_rpm
+        before = (t >= t_load - 0.05) & (t < t_load)
+        n_pre = float(np.mean(n[before]))
+        after = t >= t_load
+        dip = n_pre - float(np.min(n[after]))
+        err = np.abs(n[after] - n_pre)
+        out = np.nonzero(err > 0.01 * amplitude)[0]
+        rec = 0.0 if out.size == 0 else (None if out[-1] == err.size - 1 else float(t[after][out[-1] + 1] - t_load))
+        rows.append({"algorithm": a, "realization": r, "load_N_m": load_N_m, "speed_before_rpm": n_pre,
+                     "dip_rpm": dip, "recovery_time_s": rec,
+                     "final_shift_rpm": float(np.mean(n[-int(0.02 / TS):]) - n_pre),
+                     "peak_iq_ref_A": float(np.max(tr.i_q_ref_A[after]))})
+    return rows, {a: tr for (a, _), tr in zip(pairs, traces)}
+
+
+ROBUST_VARIANTS = (("nominal", {}), ("J x 0.5", {"j_kg_m2": 0.5}), ("J x 2", {"j_kg_m2": 2.0}),
+                   ("R_s x 0.7", {"rs_ohm": 0.7}), ("R_s x 1.3", {"rs_ohm": 1.3}),
+                   ("L_q x 0.7", {"lq_H": 0.7}), ("L_q x 1.3", {"lq_H": 1.3}))
+
+
+def robustness(amplitude: float, duration: float, realization: str, processes: int,
+               variants: tuple = ROBUST_VARIANTS) -> list[dict[str, Any]]:
+    pairs = [(a, r, name, f) for a, r in _variants(realization) for name, f in variants]
+    scs = [section6_scenario(a, 1.0, step_rpm=amplitude, duration_s=duration,
+                             plant_motor=MOTOR_60ST_M00630C.scaled(**f), **({} if a == "io" else {"realization": r}))
+           for a, r, _, f in pairs]
+    traces = run_batch(scs, processes=processes)
+    rows = []
+    for (a, r, name, _), tr in zip(pairs, traces):
+        row = _metrics_row(a, 1.0, tr, amplitude, r)
+        row["plant"] = name
+        rows.append(row)
+    return rows
+
+
+#: Large-step cases: the default limits (the voltage limit binds near 3000 r/min), a current limit
+#: of 4.5 A (binds during the acceleration; holding 3000 r/min needs 4.0 A) and a 280 V bus
+#: (|u| <= 161.7 V; holding 3000 r/min needs 155.7 V).
+SATURATION_CASES = (("default limits", {}), ("current limit 4.5 A", {"current_limit_A": 4.5}),
+                    ("U_dc 280 V", {"u_dc_V": 280.0}))
+
+
+def saturation(amplitude: float, duration: float, realization: str, processes: int) -> tuple[list, dict]:
+    pairs = [(a, r, name, ch) for a, r in _variants(realization) for name, ch in SATURATION_CASES]
+    scs = []
+    for a, r, _, ch in pairs:
+        motor = replace(MOTOR_60ST_M00630C, **ch)
+        kw = {} if a == "io" else {"realization": r}
+        scs.append(section6_scenario(a, 1.0, step_rpm=amplitude, duration_s=duration, plant_motor=motor, motor=motor,
+                                     **kw))
+    traces = run_batch(scs, processes=processes)
+    rows = []
+    for (a, r, name, ch), tr in zip(pairs, traces):
+        motor = replace(MOTOR_60ST_M00630C, **ch)
+        row = _metrics_row(a, 1.0, tr, amplitude, r)
+        u = np.hypot(tr.u_d_V, tr.u_q_V)
+        row.update(case=name, voltage_limited_fraction=float(np.mean(u >= 0.999 * motor.voltage_limit_V)),
+                   current_limited_fraction=float(np.mean(np.abs(tr.i_q_ref_A) >= 0.999 * motor.current_limit_A)),
+                   max_voltage_V=float(np.nanmax(u)))
+        rows.append(row)
+    return rows, {(a, name): tr for (a, _, name, _), tr in zip(pairs, traces)}
+
+
+def plant_fit(quick: bool) -> tuple[dict[str, Any], Any, Any]:
+    kw = dict(period_s=0.5, settle_s=0.3, lines=16) if quick else {}
+    f = identify_speed_loop_plant(**kw)
+    f_cl = identify_speed_loop_plant(ideal_current_loop=False, **kw)
+    num, den = speed_loop_plant()
+    return ({"num": f.num, "den": f.den, "coefficient_errors": f.coefficient_errors(), "fit_error": f.fit_error,
+             "paper": {"num": list(PAPER_SPEED_LOOP_PLANT[0]), "den": list(PAPER_SPEED_LOOP_PLANT[1])},
+             "model": {"num": num, "den": den},
+             "with_pi_current_loop": {"num": f_cl.num, "den": f_cl.den, "fit_error": f_cl.fit_error,
+                                       "coefficient_errors": f_cl.coefficient_errors()}}, f, f_cl)
+
+
+def current_loop_part() -> dict[str, Any]:
+    cfg = CurrentLoopConfig.from_motor(MOTOR_60ST_M00630C)
+    out: dict[str, Any] = {"kp_V_per_A": cfg.gains[2], "ki_V_per_A_s": cfg.gains[3],
+                           "design_bandwidth_rad_s": cfg.bandwidth_rad_s}
+    for delay in (False, True):
+        g = current_loop_response(cfg, [42.0, 700.0], computation_delay=delay)
+        out["with_delay" if delay else "no_delay"] = {
+            "bandwidth_rad_s": current_loop_bandwidth(cfg, computation_delay=delay),
+            "gain_error_42": float(abs(g[0]) - 1), "phase_deg_42": float(np.degrees(np.angle(g[0]))),
+            "gain_error_700": float(abs(g[1]) - 1), "phase_deg_700": float(np.degrees(np.angle(g[1])))}
+    return out
+
+
+def _claims(rows: list[dict[str, Any]], fl: dict[str, float]) -> dict[str, Any]:
+    k1 = {r["algorithm"]: r for r in rows if r["gain_scale"] == 1.0}
+    ts = {a: k1[a]["settling_time_s"] for a in ALGORITHMS}
+    ts_cmp = {a: (math.inf if v is None else v) for a, v in ts.items()}
+    return {
+        "ifo_smallest_overshoot": k1["ifo"]["overshoot_pct"] <= min(k1["io"]["overshoot_pct"],
+                                                                    k1["fo"]["overshoot_pct"]),
+        "ifo_shortest_settling": ts_cmp["ifo"] <= min(ts_cmp["io"], ts_cmp["fo"]) and ts["ifo"] is not None,
+        "ifo_smallest_fluctuation": fl["ifo"] <= min(fl["io"], fl["fo"]),
+    }
+
+
+EXTRA_COLUMNS = STEP_COLUMNS + (Column("overshoot_true_speed_pct", "Overshoot true n (%)", ".2f"),
+                                Column("max_iq_ref_A", "max i_q* (A)", ".2f"))
+LOAD_COLUMNS = (Column("algorithm", "Algorithm", ""), Column("realization", "Observer", ""),
+                Column("load_N_m", "T_L (N m)", ".2f"), Column("speed_before_rpm", "n before (r/min)", ".1f"),
+                Column("dip_rpm", "Dip (r/min)", ".1f"), Column("recovery_time_s", "Recovery 1% (s)", ".4f"),
+                Column("final_shift_rpm", "Final shift (r/min)", ".2f"),
+                Column("peak_iq_ref_A", "peak i_q* (A)", ".2f"))
+ROBUST_COLUMNS = (Column("plant", "Plant", ""), Column("algorithm", "Algorithm", ""),
+                  Column("realization", "Observer", "")) + STEP_COLUMNS[2:]
+SAT_COLUMNS = (Column("case", "Case", ""), Column("algorithm", "Algorithm", ""), Column("realization", "Observer", ""),
+               Column("overshoot_pct", "Overshoot (%)", ".2f"), Column("settling_time_s", "Settling 2% (s)", ".4f"),
+               Column("rise_time_s", "Rise (s)", ".4f"), Column("steady_state_error", "SS error", ".3g"),
+               Column("current_limited_fraction", "i limited (frac)", ".3f"),
+               Column("voltage_limited_fraction", "u limited (frac)", ".3f"),
+               Column("max_voltage_V", "max |u| (V)", ".1f"))
+
+
+def compact_robustness(rows: list[dict[str, Any]]) -> str:
+    """Markdown: one row per plant variant, one column per controller, cells
+    "overshoot / 2 % settling / steady-state error (per unit)"."""
+    variants = list(dict.fromkeys((r["algorithm"], r["realization"]) for r in rows))
+    plants = list(dict.fromkeys(r["plant"] for r in rows))
+    head = "| Plant | " + " | ".join(f"{LABEL[a]} ({o})" for a, o in variants) + " |"
+    lines = [head, "|:---|" + "---:|" * len(variants)]
+    for p in plants:
+        cells = []
+        for a, o in variants:
+            x = next(r for r in rows if r["plant"] == p and r["algorithm"] == a and r["realization"] == o)
+            ts = x["settling_time_s"]
+            cells.append(f"{x['overshoot_pct']:.1f} % / {'never' if ts is None else f'{ts:.3f} s'} / "
+                         f"{x['steady_state_error']:.3f}")
+        lines.append(f"| {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_table(outdir: Path, stem: str, rows: list, cols: tuple) -> str:
+    md = render_markdown(rows, cols)
+    (outdir / f"{stem}.md").write_text(md)
+    (outdir / f"{stem}.csv").write_text(render_csv(rows, cols))
+    return md
+
+
+def _clean(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="ifoadrc study section6", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, type=Path, help="output directory")
+    ap.add_argument("--amplitude", type=float, default=1000.0, help="speed step 0 -> AMPLITUDE r/min (default 1000)")
+    ap.add_argument("--duration", type=float, default=0.6, help="simulated time of each step run, s")
+    ap.add_argument("--gain-scales", default="0.6,1.0,1.4", help="comma-separated K values")
+    ap.add_argument("--saturation-amplitude", type=float, default=3000.0, help="large step for the saturation runs")
+    ap.add_argument("--load", type=float, default=0.3, help="load-torque step (N m) for the rejection runs")
+    ap.add_argument("--processes", type=int, default=1, help="worker processes for the batches")
+    ap.add_argument("--quick", action="store_true", help="reduced study (short runs, fewer variants; tests)")
+    ap.add_argument("--no-figures", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        return _run(args)
+    except ValueError as exc:  # bad options: one line naming the value and the allowed range
+        print(f"ifoadrc study section6: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    t_start = time.perf_counter()
+    outdir: Path = args.out
+    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        scales = tuple(float(x) for x in args.gain_scales.split(","))
+    except ValueError:
+        raise ValueError(f"gain_scales={args.gain_scales!r} is not allowed: give comma-separated numbers, "
+                         f"e.g. 0.6,1.0,1.4") from None
+    dur = 0.25 if args.quick else args.duration
+    amp = args.amplitude
+    rated = MOTOR_60ST_M00630C.rated_speed_rpm
+    if abs(amp) > rated or abs(args.saturation_amplitude) > rated:
+        raise ValueError(f"amplitude={max(abs(amp), abs(args.saturation_amplitude))!r} is out of range: the steps "
+                         f"must stay within the rated speed |n| <= {rated:g} r/min")
+    results: dict[str, Any] = {"config": {**SECTION6, "amplitude_rpm": amp, "duration_s": dur, "gain_scales": scales,
+                                          "iq_unit": "A", "b0": speed_loop_b0(), "quick": args.quick,
+                                          "scaling": asdict(PAPER_SCALING)},
+                               "motor": {"values": asdict(MOTOR_60ST_M00630C), "sources": MOTOR_SOURCES}}
+    _progress("identifying the speed-loop plant from the simulator")
+    fitd, f, f_cl = plant_fit(args.quick)
+    results["speed_loop_plant_fit"] = fitd
+    results["current_loop"] = current_loop_part()
+    _progress(f"fit: num {fitd['num'][0]:.2f}, den {fitd['den'][1]:.3f} {fitd['den'][2]:.2f}; step runs "
+              f"({len(scales)} gain scales, 3 algorithms, 2 observer realizations)")
+    tables, fls, traces_by = {}, {}, {}
+    for real in ("faithful", "integral"):
+        rows, fl, trs = step_tables(amp, dur, scales, real, args.processes)
+        tables[real], fls[real], traces_by[real] = rows, fl, trs
+        _progress(f"step table ({real}) done")
+    results["table"] = tables["faithful"]
+    results["overshoot_fluctuation"] = fls["faithful"]
+    results["tables_by_realization"] = tables
+    results["overshoot_fluctuation_by_realization"] = fls
+    if 1.0 in scales:
+        results["paper_claims_hold"] = {real: _claims(tables[real], fls[real]) for real in tables}
+    _progress("load-torque step rejection")
+    lr_dur = 0.45 if args.quick else 0.8
+    t_load = 0.25 if args.quick else 0.4
+    load_rows, load_traces = [], {}
+    for real in ("faithful", "integral"):
+        rows_, trs_ = load_rejection(amp, real, args.load, t_load, lr_dur, args.processes)
+        load_rows += rows_ if real == "faithful" else [r for r in rows_ if r["algorithm"] != "io"]
+        load_traces[real] = trs_
+    results["load_rejection"] = load_rows
+    _progress("robustness runs (J, R_s, L_q variations)")
+    variants = ROBUST_VARIANTS[:3] if args.quick else ROBUST_VARIANTS
+    rob = []
+    for real in ("faithful", "integral"):
+        rr = robustness(amp, dur, real, args.processes, variants)
+        rob += rr if real == "faithful" else [r for r in rr if r["algorithm"] != "io"]
+    results["robustness"] = rob
+    _progress(f"saturation runs (0 -> {args.saturation_amplitude:g} r/min)")
+    sat_rows, sat_traces = saturation(args.saturation_amplitude, dur, "faithful", args.processes)
+    sat_int, _ = saturation(args.saturation_amplitude, dur, "integral", args.processes)
+    sat_rows += [r for r in sat_int if r["algorithm"] != "io"]
+    results["saturation"] = sat_rows
+    # tables
+    md_main = _write_table(outdir, "table_2", tables["faithful"], EXTRA_COLUMNS)
+    md_int = _write_table(outdir, "table_2_integral", tables["integral"], EXTRA_COLUMNS)
+    fl_rows = [{"algorithm": a, "overshoot_fluctuation": fls["faithful"][a]} for a in ALGORITHMS]
+    md_fl = _write_table(outdir, "overshoot_fluctuation", fl_rows, FLUCTUATION_COLUMNS)
+    md_load = _write_table(outdir, "load_rejection", load_rows, LOAD_COLUMNS)
+    _write_table(outdir, "robustness", rob, ROBUST_COLUMNS)
+    md_rob = compact_robustness(rob)
+    (outdir / "robustness_compact.md").write_text(md_rob)
+    md_sat = _write_table(outdir, "saturation", sat_rows, SAT_COLUMNS)
+    if not args.no_figures:
+        _progress("figures")
+        _figures(outdir, amp, scales, traces_by, load_traces, sat_traces, args.saturation_amplitude, f, f_cl)
+    results["wall_time_s"] = time.perf_counter() - t_start
+    (outdir / "results.json").write_text(json.dumps(_clean(results), indent=1))
+    summary = _summary(results, md_main, md_int, md_fl, md_load, md_rob, md_sat)
+    (outdir / "summary.md").write_text(summary)
+    print(summary)
+    _progress(f"done in {results['wall_time_s']:.1f} s -> {outdir}")
+    return 0
+
+
+def _figures(outdir: Path, amp: float, scales: tuple, traces_by: dict, load_traces: dict, sat_traces: dict,
+             sat_amp: float, f: Any, f_cl: Any) -> None:
+    names = {"io": "figure_11", "fo": "figure_12", "ifo": "figure_14"}
+    for a, stem in names.items():
+        trs = [(k, traces_by["faithful"][(a, k)]) for k in scales]
+        fig.step_family(outdir / f"{stem}.png", [(f"K = {k:g}", tr.t_s, tr.speed_rpm) for k, tr in trs], amp,
+                        f"Step responses of the {LABEL[a]} speed servo with gain variations (simulation)",
+                        [(f"K = {k:g}", tr.t_s, tr.i_q_ref_A) for k, tr in trs])
+    if 1.0 in scales:
+        curves = [(LABEL[a], traces_by["faithful"][(a, 1.0)].t_s, traces_by["faithful"][(a, 1.0)].speed_rpm)
+                  for a in ALGORITHMS]
+        curves += [(LABEL[a] + " (integral obs.)", traces_by["integral"][(a, 1.0)].t_s,
+                    traces_by["integral"][(a, 1.0)].speed_rpm) for a in ("fo", "ifo")]
+        fig.step_family(outdir / "figure_23.png", curves, amp, "Step responses of the three control methods, K = 1")
+    w = f.w_rad_s
+    num, den = PAPER_SPEED_LOOP_PLANT
+    paper = num[0] / ((1j * w) ** 2 + den[1] * 1j * w + den[2])
+    fig.fit_bode(outdir / "plant_fit.png", w, f.response, f.model, paper, f_cl.response)
+    curves = [(f"{LABEL[a]} ({real})", tr.t_s, tr.speed_rpm) for real, trs in load_traces.items()
+              for a, tr in trs.items() if not (real == "integral" and a == "io")]
+    fig.step_family(outdir / "load_rejection.png", curves, amp, "Load-torque step rejection (K = 1)")
+    curves = [(f"{LABEL[a]}, {case}", tr.t_s, tr.speed_rpm) for (a, case), tr in sat_traces.items()]
+    cur = [(f"{LABEL[a]}, {case}", tr.t_s, tr.i_q_ref_A) for (a, case), tr in sat_traces.items()]
+    fig.step_family(outdir / "saturation.png", curves, sat_amp, f"Large step 0 -> {sat_amp:g} r/min", cur)
+
+
+def _summary(res: dict, md_main: str, md_int: str, md_fl: str, md_load: str, md_rob: str, md_sat: str) -> str:
+    fit = res["speed_loop_plant_fit"]
+    e = fit["coefficient_errors"]
+    cl = res["current_loop"]["no_delay"]
+    lines = [
+        "# Section VI (simulation): PMSM speed servo with IO/FO/IFO-ADRC", "",
+        f"b0 = {res['config']['b0']:.2f} (i_q* in A); omega_o = 700 rad/s, gamma = 0.75, IRID order 5 at 8 kHz, "
+        f"K_fp = 750, C_pd = 2314.69(1 + 0.0185 s); step 0 -> {res['config']['amplitude_rpm']:g} r/min.", "",
+        "## Speed-loop plant identified from the simulator (ideal current loop)", "",
+        f"G(s) = {fit['num'][0]:.2f} / (s^2 + {fit['den'][1]:.3f} s + {fit['den'][2]:.2f}); paper eq_45: "
+        f"2380.9 / (s^2 + 138.1 s + 3819.7); errors b {100 * e['b']:+.3f} %, a1 {100 * e['a1']:+.3f} %, "
+        f"a0 {100 * e['a0']:+.3f} %.",
+        f"With the PI current loop in place the best second-order fit is {fit['with_pi_current_loop']['num'][0]:.1f} / "
+        f"(s^2 + {fit['with_pi_current_loop']['den'][1]:.2f} s + {fit['with_pi_current_loop']['den'][2]:.1f}) "
+        f"(largest mismatch {100 * fit['with_pi_current_loop']['fit_error']:.1f} % over 6-1000 rad/s).", "",
+        "## Current loop", "",
+        f"Bandwidth {cl['bandwidth_rad_s']:.0f} rad/s; G_i(j42): {100 * cl['gain_error_42']:+.4f} %, "
+        f"{cl['phase_deg_42']:+.2f} deg; G_i(j700): {100 * cl['gain_error_700']:+.3f} %, "
+        f"{cl['phase_deg_700']:+.2f} deg.",
+        "", "## table_2 (paper configuration: observers as printed, IRID order 5)", "", md_main,
+        "Overshoot fluctuation:", "", md_fl,
+        "## FO/IFO with the integral-action observer realization", "", md_int,
+        "## Load-torque step rejection", "", md_load,
+        "## Robustness (true plant varied, controller nominal; overshoot / 2 % settling / SS error)", "", md_rob,
+        "## Saturation (large step)", "", md_sat]
+    if "paper_claims_hold" in res:
+        lines += ["## The paper's claims (IFO-ADRC best in overshoot, settling, fluctuation)", ""]
+        for real, c in res["paper_claims_hold"].items():
+            lines.append(f"- {real}: " + ", ".join(f"{k} = {v}" for k, v in c.items()))
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,125 @@
+"""The paper's Section VI speed servo as configurations: IO/FO/IFO-ADRC on per-unit speed.
+
+Speed loop (`figure_21`(b)), 8 kHz: r = K_1 n*, y = n_r = K_1 n_f, output i_q* (A) with
+b0 = K_1 K_v C_m / (T_i J) = 2380.9 (the numerator of `eq_45`, ``motors.speed_loop_b0``), or
+per unit of 1/K_2 = 9.9 A with b0 = 23570.9 (``iq_unit="pu"``; the same loop).
+Observers: β = (3ω_o, 3ω_o², ω_o³), ω_o = 700 rad/s; FO/IFO: γ = 0.75 (n = m = 2, nγ = 1.5),
+s^γ by IRID at 8 kHz, order 5; auxiliary laws: P with K_fp = 750 (FO, IFO, `eq:CP`),
+PD C_pd = 2314.69(1 + 0.0185 s) (IO, `eq_13`). The gain scale K multiplies K_fp and K_ip.
+The output is limited to ±I_max (the observer is fed the limited value).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from ..controllers import ADRCConfig, pd_gains
+from ..controllers._current_loop import CurrentLoopConfig
+from ..motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_b0
+from ..observers import ESOConfig
+from ..plants._pmsm import PMSMParams
+from ._profiles import ProfileLike, Step
+from ._scenario import Scenario
+from ._servo import ServoConfig
+
+__all__ = ["SECTION6", "section6_adrc_config", "section6_servo_config", "section6_scenario"]
+
+#: Parameters printed in Section VI.
+SECTION6: dict[str, Any] = {
+    "omega_o_rad_s": 700.0,
+    "gamma": 0.75,
+    "method": "irid",
+    "order": 5,
+    "kfp": 750.0,
+    "kip": 2314.69,
+    "kid_s": 0.0185,
+    "speed_loop_rate_hz": 8000.0,
+    "current_loop_rate_hz": 16000.0,
+}
+
+ALGORITHMS = ("io", "fo", "ifo")
+
+
+def section6_adrc_config(
+    algorithm: str = "ifo",
+    gain_scale: float = 1.0,
+    *,
+    motor: PMSMParams = MOTOR_60ST_M00630C,
+    scaling: SpeedLoopScaling = PAPER_SCALING,
+    iq_unit: str = "A",
+    b0: float | None = None,
+    omega_o_rad_s: float = SECTION6["omega_o_rad_s"],
+    gamma: float = SECTION6["gamma"],
+    method: str = SECTION6["method"],
+    order: int = SECTION6["order"],
+    realization: str = "faithful",
+    kfp: float = SECTION6["kfp"],
+    kip: float = SECTION6["kip"],
+    kid_s: float = SECTION6["kid_s"],
+    speed_loop_rate_hz: float = SECTION6["speed_loop_rate_hz"],
+    current_limit_A: float | None = None,
+) -> ADRCConfig:
+    """ADRC of the speed loop (see the module docstring); b0 from the nominal ``motor``."""
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm={algorithm!r} is out of range: choose one of {', '.join(ALGORITHMS)}")
+    if b0 is None:
+        b0 = speed_loop_b0(motor, scaling, iq_unit)
+    ts = 1.0 / speed_loop_rate_hz
+    ilim = motor.current_limit_A if current_limit_A is None else current_limit_A
+    ulim = ilim / (1.0 if iq_unit == "A" else scaling.current_base_A)
+    if algorithm == "io":
+        eso = ESOConfig("io", b0, ts, omega_o_rad_s=omega_o_rad_s, plant_order=2)
+        kp, kd = pd_gains(gain_scale * kip, kid_s)
+        return ADRCConfig(eso, kp, kd, u_min=-ulim, u_max=ulim)
+    eso = ESOConfig(algorithm, b0, ts, omega_o_rad_s=omega_o_rad_s, gamma=gamma, plant_order=2,
+                    method=method, order=order, realization=realization)
+    return ADRCConfig(eso, gain_scale * kfp, u_min=-ulim, u_max=ulim)
+
+
+def section6_servo_config(
+    algorithm: str = "ifo",
+    gain_scale: float = 1.0,
+    *,
+    motor: PMSMParams = MOTOR_60ST_M00630C,
+    scaling: SpeedLoopScaling = PAPER_SCALING,
+    iq_unit: str = "A",
+    current_bandwidth_rad_s: float = 5000.0,
+    current_limit_A: float | None = None,
+    ideal_current_loop: bool = False,
+    allow_over_rated_speed: bool = False,
+    **adrc_options: Any,
+) -> ServoConfig:
+    """Servo of Section VI: the speed-loop ADRC above plus the dq PI current loop tuned for the
+    nominal ``motor`` (bandwidth ``current_bandwidth_rad_s``)."""
+    ilim = motor.current_limit_A if current_limit_A is None else current_limit_A
+    adrc = section6_adrc_config(algorithm, gain_scale, motor=motor, scaling=scaling, iq_unit=iq_unit,
+                                current_limit_A=ilim, **adrc_options)
+    rate = SECTION6["current_loop_rate_hz"]
+    cl = CurrentLoopConfig.from_motor(motor, ts_s=1.0 / rate, bandwidth_rad_s=current_bandwidth_rad_s,
+                                      current_limit_A=ilim)
+    return ServoConfig(current_loop=cl, speed_loop=adrc, current_loop_rate_hz=rate,
+                       speed_loop_rate_hz=adrc_options.get("speed_loop_rate_hz", SECTION6["speed_loop_rate_hz"]),
+                       scaling=scaling, iq_unit=iq_unit, rated_speed_rpm=motor.rated_speed_rpm,
+                       allow_over_rated_speed=allow_over_rated_speed, ideal_current_loop=ideal_current_loop,
+                       label=f"{algorithm}-adrc K={gain_scale:g}")
+
+
+def section6_scenario(
+    algorithm: str = "ifo",
+    gain_scale: float = 1.0,
+    *,
+    step_rpm: float = 1000.0,
+    t_step_s: float = 0.0,
+    duration_s: float = 0.5,
+    load_torque_N_m: ProfileLike = 0.0,
+    plant_motor: PMSMParams | None = None,
+    servo: ServoConfig | None = None,
+    name: str = "",
+    **servo_options: Any,
+) -> Scenario:
+    """Step 0 -> ``step_rpm`` from rest (reset controller), nominal controller; ``plant_motor``
+    varies the true motor (robustness runs)."""
+    if servo is None:
+        servo = section6_servo_config(algorithm, gain_scale, **servo_options)
+    return Scenario(servo=servo, motor=plant_motor, duration_s=duration_s,
+                    speed_ref_rpm=Step(t_step_s, 0.0, step_rpm), load_torque_N_m=load_torque_N_m,
+                    name=name or f"{algorithm}-adrc K={gain_scale:g} step {step_rpm:g} r/min")

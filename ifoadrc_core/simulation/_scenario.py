@@ -1,0 +1,129 @@
+"""Scenarios of the PMSM servo: what to run (reference, load, changes, plant variations) and
+batch runs over many of them.
+
+A :class:`Scenario` builds a fresh ``PMSM`` (the *true* motor, possibly varied) and a fresh
+``SpeedServo`` (configured from the *nominal* motor), resets both, and runs ``simulate``. Batch
+runs are a plain loop over scenarios (optionally spread over worker processes): each scenario is
+an independent nonlinear simulation with its own time-varying inputs and controller.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Sequence
+
+from ..plants._pmsm import PMSM, PMSMParams, SensorParams
+from ._engine import ParameterChange, Trace, simulate
+from ._profiles import ProfileLike, Step, as_profile
+from ._servo import ServoConfig, SpeedServo
+
+__all__ = ["Scenario", "run_scenario", "run_batch"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run of the PMSM servo.
+
+    Parameters
+    ----------
+    servo : controller configuration (nominal model).
+    motor : true motor of the plant (default: the nominal default motor).
+    duration_s : simulated time.
+    speed_ref_rpm : reference profile (r/min), number or function of time.
+    load_torque_N_m : load profile (N·m), number or function of time.
+    changes : parameter changes at given times (``ParameterChange``).
+    sensors : sensor chain of the plant (T_i defaults to the servo's scaling).
+    computation_delay : one-sample computation delay in the plant's inverter.
+    initial_speed_rpm : plant speed at t = 0.
+    speed_controller_factory : builds the speed controller instead of ``ADRCController`` (tests).
+    log_every : trace decimation.
+    log_estimates : record the observer estimates (z1, f_hat, q_hat, u0) in the trace.
+    name : label copied into ``trace.meta``.
+    """
+
+    servo: ServoConfig
+    motor: PMSMParams | None = None
+    duration_s: float = 0.5
+    speed_ref_rpm: ProfileLike = Step(0.0, 0.0, 1000.0)
+    load_torque_N_m: ProfileLike = 0.0
+    changes: tuple[ParameterChange, ...] = ()
+    sensors: SensorParams | None = None
+    computation_delay: bool = False
+    initial_speed_rpm: float = 0.0
+    speed_controller_factory: Callable[[], Any] | None = field(default=None, compare=False)
+    log_every: int = 1
+    log_estimates: bool = True
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.duration_s) or self.duration_s <= 0:
+            raise ValueError(f"duration_s={self.duration_s!r} is out of range: it must be a finite number > 0 s")
+        object.__setattr__(self, "changes", tuple(self.changes))
+        if not self.servo.allow_over_rated_speed:
+            ref = as_profile(self.speed_ref_rpm)
+            ts = self.servo.ts_s
+            n = int(round(self.duration_s / ts))
+            # check on the tick grid (and the end point): the servo checks every tick anyway
+            step = max(1, n // 4000)
+            worst = max(abs(ref(k * ts)) for k in list(range(0, n, step)) + [n - 1])
+            if worst > self.servo.rated_speed_rpm:
+                raise ValueError(f"speed_ref_rpm reaches {worst:g} r/min: it is out of range, |speed_ref_rpm| "
+                                 f"must be <= the rated speed {self.servo.rated_speed_rpm:g} r/min unless "
+                                 f"allow_over_rated_speed=True")
+
+    def build_plant(self) -> PMSM:
+        """Fresh, reset plant (the true motor)."""
+        from ..motors import MOTOR_60ST_M00630C
+
+        motor = self.motor or MOTOR_60ST_M00630C
+        sensors = self.sensors or SensorParams(speed_filter_tc_s=self.servo.scaling.speed_filter_tc_s)
+        return PMSM(motor, sensors, self.servo.ts_s, load_torque=self.load_torque_N_m,
+                    computation_delay=self.computation_delay, initial_speed_rpm=self.initial_speed_rpm)
+
+    def build(self) -> tuple[PMSM, SpeedServo]:
+        """Fresh, reset plant and servo."""
+        plant = self.build_plant()
+        ctrl = SpeedServo(self.servo, self.speed_controller_factory() if self.speed_controller_factory else None,
+                          log_estimates=self.log_estimates)
+        return plant, ctrl
+
+    def with_(self, **changes: Any) -> "Scenario":
+        """Copy with fields replaced."""
+        return replace(self, **changes)
+
+
+def run_scenario(scenario: Scenario) -> Trace:
+    """Run one scenario from reset plant and controller."""
+    plant, ctrl = scenario.build()
+    return simulate(plant, ctrl, scenario.speed_ref_rpm, scenario.duration_s, changes=scenario.changes,
+                    log_every=scenario.log_every, meta={"name": scenario.name})
+
+
+def _run_indexed(args: tuple[int, Scenario]) -> tuple[int, Trace]:
+    i, sc = args
+    return i, run_scenario(sc)
+
+
+def run_batch(scenarios: Sequence[Scenario], *, processes: int = 1, vectorize: bool = False) -> list[Trace]:
+    """Run many scenarios, results in the input order.
+
+    ``processes > 1`` spreads them over worker processes (identical to single runs: every run is
+    deterministic). ``vectorize=True`` runs them together as numpy arrays
+    (``run_batch_vectorized``: equal to single runs to rounding; the scenarios must be eligible,
+    see ``vectorizable``, else ``ValueError`` names the reason).
+    """
+    scenarios = list(scenarios)
+    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+        raise ValueError(f"processes={processes!r} is out of range: it must be an integer >= 1")
+    if vectorize:
+        from ._vectorized import run_batch_vectorized
+
+        return run_batch_vectorized(scenarios)
+    if processes == 1 or len(scenarios) < 2:
+        return [run_scenario(sc) for sc in scenarios]
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+    with ctx.Pool(min(processes, len(scenarios))) as pool:
+        out = dict(pool.imap_unordered(_run_indexed, list(enumerate(scenarios))))
+    return [out[i] for i in range(len(scenarios))]
