@@ -1,0 +1,55 @@
+"""``main`` of the bag nodes (``recorder``, ``replay``): both run their own loop, not a spin.
+
+rclpy's signal handlers are disabled (after SIGTERM they shut the context down under a waiting
+SingleThreadedExecutor, which then raises from its wait set, see ``_runtime.py``): Python
+handlers for SIGINT/SIGTERM set ``stop`` instead, the node's loop ends at its next check, and
+the node is closed while the context is still valid (the recorder drains what is queued and
+finalizes its bag there, on every path), destroyed, and rclpy shut down. Bad input raises
+``SystemExit("<one line>")`` in the node: printed to stderr, exit code 2.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ["run_bag_node"]
+
+
+def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, threading.Event], None],
+                 argv: Sequence[str] | None = None) -> int:
+    """Init, ``node = factory()``, ``work(node, executor, stop)``, then close/destroy/shutdown."""
+    rclpy.init(args=list(sys.argv if argv is None else argv),
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        node = factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        work(node, executor, stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        if isinstance(exc.code, int) or exc.code is None:
+            raise
+        print(exc, file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            summary = node.close() if hasattr(node, "close") else ""
+            if summary:
+                print(summary, flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0

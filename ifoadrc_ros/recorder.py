@@ -1,0 +1,370 @@
+"""``recorder`` node: record topics as received into a rosbag2 MCAP bag (``ros2 run ifoadrc_ros
+recorder``).
+
+* Subscriptions are ``raw=True``: the CDR bytes delivered by the middleware are written as they
+  are (no decode/re-encode; ``serialize_message`` is never used, see DESIGN.md). Each message's
+  log time is the rmw receive time, its publish time the source timestamp, its MCAP sequence the
+  publisher's sequence number.
+* Drops are counted from gaps in each publisher's sequence numbers. The subscriptions are
+  RELIABLE + KEEP_ALL by default (``queue_depth`` 0), so a recorder slower than a burst buffers
+  instead of dropping.
+* No executor wakes up per message: rclpy's executors cost 100-400 us per wake-up on this host
+  (EventsExecutor is cheaper but cannot pass the message info, DESIGN.md). The subscriptions
+  live on a second, hidden node that no executor spins; the main loop takes every queued
+  message from their handles (``take_message``, with info) every ``poll_period_s`` and spins
+  the ``recorder`` node (parameter services, snapshot clients) every 20 ms.
+* Types are taken from ``topics`` entries ``name:pkg/msg/Type`` (subscribed at once, before any
+  publisher exists: nothing is missed at the start of a lockstep run) or discovered from the
+  graph (``name`` alone, or ``all_topics``). QoS follows the publishers like rosbag2 (reliable /
+  transient-local only if every publisher offers it); the offered profiles go to the bag.
+* ``~/ready`` (latched ``std_msgs/Bool``) turns true once every ``ready_topics`` subscription
+  has a matched publisher; a lockstep plant that waits for it loses nothing at the start.
+* At start it writes a snapshot of every parameter of ``snapshot_nodes`` (ParameterEvent with
+  ``new_parameters`` on ``/ifoadrc/parameter_snapshot``, see ``ifoadrc_core.bags._params``).
+* The bag is finalized on SIGINT/SIGTERM; chunks reach the OS when full or every
+  ``flush_period_s``, so after SIGKILL ``ifoadrc bag repair`` recovers all but the open chunk.
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.node import Node
+from rclpy.parameter import parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
+
+from ifoadrc_core.bags import (
+    SNAPSHOT_TOPIC, BagError, BagWriter, QosProfile, encode_parameter_event)
+
+from ._bag_node import run_bag_node
+from .topics import TOPIC_TYPES
+
+# Recorded by default: the stack's topics (ifoadrc_ros.topics; relative names resolve in the
+# recorder's namespace) with their types, so they are subscribed before the plant publishes.
+DEFAULT_TOPICS = tuple(f"{name}:{msgtype}" for name, msgtype in TOPIC_TYPES.items())
+PARAMETER_EVENTS = "/parameter_events:rcl_interfaces/msg/ParameterEvent"
+DEFAULT_SNAPSHOT_NODES = ("plant", "controller")
+ROS_DISTRO = os.environ.get("ROS_DISTRO", "kilted")
+
+
+def _never_called(_msg) -> None:
+    """Callback of the hidden node's subscriptions: no executor spins that node."""
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Name``."""
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _qos_from_rclpy(profile) -> QosProfile:
+    names = lambda policy: policy.name.lower()
+    return QosProfile(
+        history=names(profile.history), depth=int(profile.depth),
+        reliability=names(profile.reliability), durability=names(profile.durability),
+        deadline_ns=int(profile.deadline.nanoseconds), lifespan_ns=int(profile.lifespan.nanoseconds),
+        liveliness=names(profile.liveliness),
+        liveliness_lease_duration_ns=int(profile.liveliness_lease_duration.nanoseconds),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+@dataclass
+class _Topic:
+    name: str
+    msgtype: str
+    msg_class: type
+    reliable: bool
+    sub: object = None
+    channel: int | None = None
+    received: int = 0
+    dropped: int = 0
+    missed_at_start: int = 0
+    last_seq: dict = field(default_factory=dict)
+
+
+class Recorder(Node):
+    """Record topics into a bag directory (parameters: see ``_declare``)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("recorder", **kwargs)
+        self._declare()
+        p = lambda name: self.get_parameter(name).value
+        out = p("output") or f"bags/ifoadrc_{datetime.now():%Y_%m_%d-%H_%M_%S}"
+        self._wanted = self._parse_topics(list(p("topics")) + (
+            [PARAMETER_EVENTS] if p("parameter_events") else []))
+        self._all, self._exclude = bool(p("all_topics")), set(p("exclude"))
+        self._depth = int(p("queue_depth"))
+        try:
+            self.bag = BagWriter(out, compression=p("compression"),
+                                 chunk_size_bytes=int(p("chunk_size_bytes")),
+                                 compression_level=int(p("compression_level")),
+                                 ros_distro=ROS_DISTRO,
+                                 recording_info={"recorder": self.get_fully_qualified_name(),
+                                                 "started": datetime.now().isoformat(),
+                                                 "topics": " ".join(p("topics"))})
+        except (BagError, ValueError) as exc:
+            raise SystemExit(f"recorder: {exc}") from None
+        self._topics: dict[str, _Topic] = {}
+        self._io = rclpy.create_node(f"_{self.get_name()}_subscriptions",
+                                     namespace=self.get_namespace(), context=self.context,
+                                     start_parameter_services=False, enable_rosout=False)
+        self._closed = False
+        self._snapshot_pending = {self.resolve_topic_name(n) if not n.startswith("/") else n:
+                                  None for n in p("snapshot_nodes") if n}
+        self._snapshot_deadline = time.monotonic() + float(p("snapshot_timeout_s"))
+        self._snapshot_topic_id = None
+        self._last_status = (time.monotonic(), 0)
+        self._ready_topics = [self.resolve_topic_name(n) for n in p("ready_topics") if n]
+        self._ready_pub = self.create_publisher(Bool, "~/ready", QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._ready = False
+        self._discover()
+        self.get_logger().info(f"recording to {self.bag.path}")
+
+    # -- configuration -----------------------------------------------------------------------------
+    def _declare(self) -> None:
+        def d(name, default, text, read_only=True, **ranges):
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=text, read_only=read_only, **ranges))
+
+        d("output", "", "bag directory to create (default bags/ifoadrc_<date-time>)")
+        d("topics", list(DEFAULT_TOPICS), "topics to record: 'name' (type from the graph) or "
+          "'name:pkg/msg/Type' (subscribed at once); relative names use the node's namespace")
+        d("all_topics", False, "also record every other topic that appears on the graph")
+        d("parameter_events", True, "also record /parameter_events (with the start snapshot, "
+          "the parameter history of the run)")
+        d("exclude", ["/rosout"], "topics never recorded")
+        d("snapshot_nodes", list(DEFAULT_SNAPSHOT_NODES),
+          "nodes whose parameters are snapshotted at start (relative names use the namespace)")
+        d("snapshot_timeout_s", 10.0, "give up the snapshot of a node not up after this (s)",
+          floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
+        d("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none")
+        d("compression_level", 3, "zstd 1..22 / lz4 0..16",
+          integer_range=[IntegerRange(from_value=0, to_value=22, step=1)])
+        d("chunk_size_bytes", 1 << 20, "uncompressed size that closes a chunk (bytes)",
+          integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)])
+        d("flush_period_s", 1.0, "longest time a message waits in the open chunk (s): the loss "
+          "bound after SIGKILL", floating_point_range=[
+              FloatingPointRange(from_value=0.01, to_value=3600.0)])
+        d("queue_depth", 0, "subscription history: 0 = KEEP_ALL (no drop while memory lasts), "
+          "n = KEEP_LAST n", integer_range=[IntegerRange(from_value=0, to_value=1 << 20, step=1)])
+        d("discovery_period_s", 0.2, "graph polling period for topic discovery (s)",
+          floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
+        d("ready_topics", ["measurement", "command", "estimates", "/clock"],
+          "~/ready (latched std_msgs/Bool) turns true once each of these has a matched "
+          "publisher: a lockstep plant can wait for it so nothing is sent before we match")
+        d("status_period_s", 5.0, "period of the progress log line (s); 0 = none",
+          floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
+        d("poll_period_s", 0.001, "sleep of the take loop when no message is queued (s)",
+          floating_point_range=[FloatingPointRange(from_value=1e-5, to_value=1.0)])
+
+    def _parse_topics(self, entries: list[str]) -> dict[str, str | None]:
+        wanted: dict[str, str | None] = {}
+        for entry in entries:
+            name, _, msgtype = entry.partition(":")
+            if not name:
+                raise SystemExit(f"recorder: topics entry {entry!r} has no topic name")
+            wanted[self.resolve_topic_name(name)] = msgtype or None
+        return wanted
+
+    # -- subscriptions -----------------------------------------------------------------------------
+    def _publishers_reliable(self, topic: str) -> tuple[bool, bool, list]:
+        infos = self.get_publishers_info_by_topic(topic)
+        rel = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        tl = bool(infos) and all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                 for i in infos)
+        return rel, tl, infos
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        try:
+            cls = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError):
+            self.get_logger().warning(f"not recording {topic}: type {msgtype} is not installed")
+            self._exclude.add(topic)
+            return
+        reliable, transient, _ = self._publishers_reliable(topic)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL if self._depth == 0 else HistoryPolicy.KEEP_LAST,
+            depth=max(self._depth, 1),
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+        old = self._topics.get(topic)
+        t = old or _Topic(topic, msgtype, cls, reliable)
+        t.reliable = reliable
+        if old is not None and old.sub is not None:
+            self._drain(old)
+            self._io.destroy_subscription(old.sub)
+
+        t.sub = self._io.create_subscription(cls, topic, _never_called, qos, raw=True)
+        self._topics[topic] = t
+
+    def _check_ready(self) -> None:
+        """Latch ~/ready once every ready topic's subscription has a matched publisher."""
+        subs = [self._topics.get(name) for name in self._ready_topics]
+        if all(t is not None and t.sub.get_publisher_count() > 0 for t in subs):
+            self._ready = True
+            self._ready_pub.publish(Bool(data=True))
+            self.get_logger().info(f"ready: matched the publishers of {', '.join(self._ready_topics)}")
+
+    def _discover(self) -> None:
+        """Subscribe to wanted topics as their types become known; adapt QoS to publishers."""
+        if not self._ready:
+            self._check_ready()
+        graph = dict(self.get_topic_names_and_types())
+        candidates = dict(self._wanted)
+        if self._all:
+            for name in graph:
+                candidates.setdefault(name, None)
+        for name, msgtype in candidates.items():
+            if name in self._exclude:
+                continue
+            t = self._topics.get(name)
+            if t is None:
+                msgtype = msgtype or (graph.get(name) or [None])[0]
+                if msgtype is not None:
+                    self._subscribe(name, msgtype)
+            elif t.reliable and not self._publishers_reliable(name)[0]:
+                self.get_logger().info(f"{name}: a best-effort publisher appeared; "
+                                       "re-subscribing best effort")
+                self._subscribe(name, t.msgtype)
+
+    def _drain(self, t: _Topic) -> int:
+        """Write every message queued on ``t``'s subscription; returns how many."""
+        count, handle, cls = 0, t.sub.handle, t.msg_class
+        with handle:
+            while (taken := handle.take_message(cls, True)) is not None:
+                self._write(t, *taken)
+                count += 1
+        return count
+
+    def run(self, executor, stop, poll_period_s: float | None = None) -> None:
+        """Record until ``stop`` is set (SIGINT/SIGTERM) or the context shuts down."""
+        p = lambda name: float(self.get_parameter(name).value)
+        poll = p("poll_period_s") if poll_period_s is None else poll_period_s
+        periods = {"spin": 0.02, "discover": p("discovery_period_s"), "flush": p("flush_period_s"),
+                   "status": p("status_period_s"), "snapshot": 0.05}
+        due = dict.fromkeys(periods, 0.0)
+        actions = {"spin": lambda: executor.spin_once(timeout_sec=0.0), "discover": self._discover,
+                   "flush": self.bag.flush, "status": self._status, "snapshot": self._snapshot_step}
+        while not stop.is_set() and rclpy.ok():
+            taken = sum(self._drain(t) for t in list(self._topics.values()))
+            now = time.monotonic()
+            for name, period in periods.items():
+                if period > 0 and now >= due[name]:
+                    if name != "snapshot" or self._snapshot_pending:
+                        actions[name]()
+                    due[name] = now + period
+            if not taken:
+                time.sleep(poll)
+
+    def _write(self, t: _Topic, data: bytes, info: dict) -> None:
+        if t.channel is None:
+            _, _, infos = self._publishers_reliable(t.name)
+            t.channel = self.bag.add_topic(t.name, t.msgtype,
+                                           qos=tuple(_qos_from_rclpy(i.qos_profile) for i in infos))
+        seq = info["publication_sequence_number"]
+        gid = info["publisher_gid"]["data"] if info.get("publisher_gid") else b""
+        last = t.last_seq.get(gid)
+        if last is None:  # first message of this publisher: 1..seq-1 went out before we matched
+            if seq > 1:
+                t.missed_at_start += seq - 1
+                self.get_logger().warning(f"{t.name}: {seq - 1} messages of a publisher were sent "
+                                          "before the recorder matched it")
+        elif seq > last + 1:
+            t.dropped += seq - last - 1
+        t.last_seq[gid] = seq
+        t.received += 1
+        self.bag.write(t.channel, info["received_timestamp"], data, info["source_timestamp"], seq)
+
+    # -- parameter snapshot ------------------------------------------------------------------------
+    def _snapshot_step(self) -> None:
+        """Advance every pending snapshot: wait for the services, list, get, write."""
+        for node, state in list(self._snapshot_pending.items()):
+            if state is None:
+                client = AsyncParameterClient(self, node)
+                self._snapshot_pending[node] = state = {"client": client, "future": None}
+            if state["future"] is None:
+                if state["client"].services_are_ready():
+                    state["future"] = state["client"].list_parameters([], 0)
+                    state["stage"] = "list"
+            elif state["future"].done():
+                result = state["future"].result()
+                if state["stage"] == "list":
+                    state["names"] = list(result.result.names)
+                    state["future"] = state["client"].get_parameters(state["names"])
+                    state["stage"] = "get"
+                else:
+                    values = {n: parameter_value_to_python(v)
+                              for n, v in zip(state["names"], result.values)}
+                    self._write_snapshot(node, values)
+                    del self._snapshot_pending[node]
+        if self._snapshot_pending and time.monotonic() > self._snapshot_deadline:
+            missing = ", ".join(self._snapshot_pending)
+            self.get_logger().warning(f"no parameter snapshot of {missing}: node(s) not reachable")
+            self.bag.custom_data["ifoadrc.snapshot_missing"] = missing
+            self._snapshot_pending.clear()
+
+    def _write_snapshot(self, node: str, values: dict) -> None:
+        if self._snapshot_topic_id is None:
+            self._snapshot_topic_id = self.bag.add_topic(
+                SNAPSHOT_TOPIC, "rcl_interfaces/msg/ParameterEvent",
+                qos=(QosProfile(depth=len(values) or 1, durability="transient_local"),))
+        now = time.time_ns()
+        self.bag.write(self._snapshot_topic_id, now, encode_parameter_event(node, values, now))
+        self.get_logger().info(f"parameter snapshot of {node}: {len(values)} parameters")
+
+    # -- reporting and closing ---------------------------------------------------------------------
+    @property
+    def dropped(self) -> int:
+        return sum(t.dropped for t in self._topics.values())
+
+    def _status(self) -> None:
+        now, count = time.monotonic(), self.bag.message_count
+        rate = (count - self._last_status[1]) / max(now - self._last_status[0], 1e-9)
+        self._last_status = (now, count)
+        self.get_logger().info(f"{count} messages ({rate:.0f}/s), {self.dropped} dropped, "
+                               f"{self.bag.bytes_written / 1e6:.1f} MB")
+
+    def close(self) -> str:
+        """Finalize the bag (idempotent) and destroy the hidden node; returns the summary."""
+        if self._closed:
+            return ""
+        self._closed = True
+        for t in self._topics.values():
+            try:
+                self._drain(t)  # whatever arrived before the shutdown
+            except Exception:  # noqa: BLE001 - the context may already be shut down
+                break
+        if self._snapshot_pending:
+            self.bag.custom_data["ifoadrc.snapshot_missing"] = ", ".join(self._snapshot_pending)
+        missed = sum(t.missed_at_start for t in self._topics.values())
+        for t in self._topics.values():
+            self.bag.custom_data[f"ifoadrc.dropped.{t.name}"] = str(t.dropped)
+            if t.missed_at_start:
+                self.bag.custom_data[f"ifoadrc.missed_at_start.{t.name}"] = str(t.missed_at_start)
+        self.bag.custom_data["ifoadrc.dropped"] = str(self.dropped)
+        self.bag.custom_data["ifoadrc.missed_at_start"] = str(missed)
+        self.bag.close()
+        self._io.destroy_node()
+        counts = self.bag.topic_counts()
+        return (f"recorder: wrote {self.bag.path}: {sum(counts.values())} messages on "
+                f"{len(counts)} topics, {self.dropped} dropped, {missed} sent before the "
+                "recorder matched their publisher")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``ros2 run ifoadrc_ros recorder [--ros-args -p output:=DIR ...]``."""
+    return run_bag_node(Recorder, lambda node, executor, stop: node.run(executor, stop), argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
