@@ -1,0 +1,326 @@
+"""Experiment protocols: which step responses to run, with which controllers and gains.
+
+A protocol is a YAML file (``config/experiment_section6.yaml``, ``config/experiment_section5.yaml``)
+that ``ifoadrc experiment`` runs on the ROS stack (or in-process). Every run starts from rest with
+plant and controller reset, gets its algorithm and gains at t = 0 (on the stack: live, through the
+parameter services, while the plant holds at t = 0), and runs for ``duration_s`` of simulated time
+with the reference and load profiles of the file. The runs are every algorithm x every gain scale K
+(K multiplies ``<alg>.kp``, as ``gain_scale`` of the controller node does)::
+
+    name: section6-gain-variation
+    plant: pmsm                  # pmsm (Section VI servo) | lti (Section V plant b/(s(s + a_o)))
+    rate_hz: 16000.0             # plant rate (PMSM: current loop; the speed loop runs at half)
+    duration_s: 0.61             # simulated time of each run, s
+    algorithms: [io, fo, ifo]
+    gain_scales: [0.6, 1.0, 1.4]
+    gains:                       # base gains; K multiplies kp
+      io: {kp: 2314.69, kd_s: 0.0185}
+      fo: {kp: 750.0}
+      ifo: {kp: 750.0}
+    reference:                   # piecewise constant; r/min (pmsm) or units of y (lti)
+      initial: 0.0
+      steps: [{t_s: 0.01, value: 1000.0}]
+    load:                        # piecewise constant; N*m (pmsm) or the plant disturbance (lti)
+      initial: 0.0
+      steps: []
+    controller: {omega_o: 700.0, gamma: 0.75, fo_method: irid, fo_order: 5}   # other parameters
+    plant_params: {}             # other plant parameters
+
+``controller`` and ``plant_params`` hold ROS parameter names of the nodes (``ifoadrc_ros``
+checks them against the nodes' declarations). Every problem raises :class:`ProtocolError` with
+one line naming the file, the field, the value and the allowed range.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+__all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "load_protocol",
+           "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS"]
+
+PLANTS = ("pmsm", "lti")
+ALGORITHMS = ("io", "fo", "ifo")
+#: Base gains when the file gives none: Section VI (pmsm) and Section V (lti) of the paper.
+DEFAULT_GAINS: dict[str, dict[str, dict[str, float]]] = {
+    "pmsm": {"io": {"kp": 2314.69, "kd_s": 0.0185}, "fo": {"kp": 750.0}, "ifo": {"kp": 750.0}},
+    "lti": {"io": {"kp": 1559.83, "kd_s": 0.0199}, "fo": {"kp": 356.0}, "ifo": {"kp": 356.0}},
+}
+_DEFAULT_RATE = {"pmsm": 16000.0, "lti": 8000.0}
+_UNITS = {"pmsm": ("r/min", "N*m"), "lti": ("units of y", "units of the disturbance")}
+_RATED_RPM = 3000.0
+_FIELDS = ("name", "description", "plant", "rate_hz", "duration_s", "algorithms", "gain_scales", "gains",
+           "reference", "load", "controller", "plant_params")
+_RESERVED = ("algorithm", "gain_scale", "io.kp", "io.kd", "fo.kp", "ifo.kp", "plant", "rate_hz")
+_PLANT_RESERVED = ("plant", "load_torque_N_m", "lti.disturbance", "duration_s", "hold_at_s", "paused", "timing",
+                   "rate_hz")
+
+
+class ProtocolError(ValueError):
+    """An invalid protocol; the message is one line: file, field, value, allowed range."""
+
+
+@dataclass(frozen=True)
+class TimedValue:
+    """``value`` from ``t_s`` on."""
+
+    t_s: float
+    value: float
+
+
+@dataclass(frozen=True)
+class ProfileSpec:
+    """Piecewise-constant profile: ``initial`` before the first step, then each step's value."""
+
+    initial: float = 0.0
+    steps: tuple[TimedValue, ...] = ()
+
+    @property
+    def times_s(self) -> list[float]:
+        return [s.t_s for s in self.steps]
+
+    @property
+    def values(self) -> list[float]:
+        return [s.value for s in self.steps]
+
+    def __call__(self, t_s: float) -> float:
+        value = self.initial
+        for s in self.steps:
+            if t_s >= s.t_s:
+                value = s.value
+        return value
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a protocol: the live settings to apply at t = 0 and its name."""
+
+    index: int
+    algorithm: str
+    gain_scale: float
+    gains: Mapping[str, float]
+
+    @property
+    def name(self) -> str:
+        return f"{self.index + 1:02d}_{self.algorithm}_K{self.gain_scale:g}"
+
+    def live_parameters(self) -> dict[str, Any]:
+        """Controller parameters set through the parameter services at t = 0."""
+        out: dict[str, Any] = {"algorithm": self.algorithm, "gain_scale": float(self.gain_scale),
+                               f"{self.algorithm}.kp": float(self.gains["kp"])}
+        if self.algorithm == "io":
+            out["io.kd"] = float(self.gains["kd_s"])
+        return out
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A validated protocol (see the module docstring); ``source`` is the file it came from."""
+
+    name: str
+    plant: str
+    rate_hz: float
+    duration_s: float
+    algorithms: tuple[str, ...]
+    gain_scales: tuple[float, ...]
+    gains: Mapping[str, Mapping[str, float]]
+    reference: ProfileSpec
+    load: ProfileSpec = ProfileSpec()
+    controller: Mapping[str, Any] = field(default_factory=dict)
+    plant_params: Mapping[str, Any] = field(default_factory=dict)
+    description: str = ""
+    source: str = "<protocol>"
+
+    @property
+    def reference_unit(self) -> str:
+        return _UNITS[self.plant][0]
+
+    @property
+    def load_unit(self) -> str:
+        return _UNITS[self.plant][1]
+
+    @property
+    def ticks(self) -> int:
+        """Plant steps of one run."""
+        return int(round(self.duration_s * self.rate_hz))
+
+    def runs(self) -> list[RunSpec]:
+        """Every algorithm x every gain scale, in file order (algorithm-major)."""
+        pairs = [(a, k) for a in self.algorithms for k in self.gain_scales]
+        return [RunSpec(i, a, k, dict(self.gains[a])) for i, (a, k) in enumerate(pairs)]
+
+    def as_dict(self) -> dict[str, Any]:
+        prof = lambda p: {"initial": p.initial, "steps": [{"t_s": s.t_s, "value": s.value} for s in p.steps]}
+        return {"name": self.name, "description": self.description, "plant": self.plant, "rate_hz": self.rate_hz,
+                "duration_s": self.duration_s, "algorithms": list(self.algorithms),
+                "gain_scales": list(self.gain_scales), "gains": {a: dict(g) for a, g in self.gains.items()},
+                "reference": prof(self.reference), "load": prof(self.load), "controller": dict(self.controller),
+                "plant_params": dict(self.plant_params), "source": self.source}
+
+
+# ------------------------------------------------------------------------------------------------
+# parsing
+
+
+class _Checker:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, path: str, value: Any, allowed: str) -> None:
+        raise ProtocolError(f"{self.source}: {path or 'the document'}={value!r} is not allowed: {allowed}")
+
+    def number(self, path: str, value: Any, lo: float, hi: float, *, lo_open: bool = False,
+               hi_open: bool = False) -> float:
+        rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            self.fail(path, value, f"expected a finite number in {rng}")
+        if value < lo or value > hi or (lo_open and value == lo) or (hi_open and value == hi):
+            raise ProtocolError(f"{self.source}: {path}={value!r} is out of range: allowed {rng}")
+        return float(value)
+
+    def mapping(self, path: str, value: Any, allowed: tuple[str, ...] | None = None) -> dict[str, Any]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            self.fail(path, value, "expected a mapping (key: value)")
+        for key in value:
+            if not isinstance(key, str):
+                self.fail(f"{path}.{key}", key, "keys must be strings")
+            if allowed is not None and key not in allowed:
+                raise ProtocolError(f"{self.source}: {path + '.' if path else ''}{key} is not a protocol field "
+                                    f"(allowed: {', '.join(allowed)})")
+        return value
+
+    def listing(self, path: str, value: Any) -> list:
+        if not isinstance(value, list) or not value:
+            self.fail(path, value, "expected a non-empty list")
+        return value
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    """Nested mappings -> dotted ROS parameter names (``current_loop: {bandwidth_rad_s: x}``)."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    else:
+        out[prefix] = value
+
+
+def _profile(c: _Checker, path: str, raw: Any, duration_s: float, *, first_at_zero: bool, limit: float) -> ProfileSpec:
+    d = c.mapping(path, raw, ("initial", "steps"))
+    initial = c.number(f"{path}.initial", d.get("initial", 0.0), -limit, limit)
+    steps_raw = d.get("steps", [])
+    if steps_raw is None:
+        steps_raw = []
+    if not isinstance(steps_raw, list):
+        c.fail(f"{path}.steps", steps_raw, "expected a list of {t_s: ..., value: ...}")
+    steps: list[TimedValue] = []
+    for i, s in enumerate(steps_raw):
+        p = f"{path}.steps[{i}]"
+        s = c.mapping(p, s, ("t_s", "value"))
+        if "t_s" not in s or "value" not in s:
+            c.fail(p, s, "each step needs t_s and value")
+        # strictly after the previous step (and after 0 unless the first step may be at t = 0),
+        # strictly before the end of the run
+        t = c.number(f"{p}.t_s", s["t_s"], steps[-1].t_s if steps else 0.0, duration_s,
+                     lo_open=bool(steps) or not first_at_zero, hi_open=True)
+        steps.append(TimedValue(t, c.number(f"{p}.value", s["value"], -limit, limit)))
+    return ProfileSpec(initial, tuple(steps))
+
+
+def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
+    """Validate a loaded YAML document (see the module docstring)."""
+    c = _Checker(source)
+    d = c.mapping("", doc, _FIELDS)
+    if not d:
+        raise ProtocolError(f"{source}: the protocol is empty: it needs at least algorithms, gain_scales, "
+                            "duration_s and reference")
+    for req in ("algorithms", "gain_scales", "duration_s", "reference"):
+        if req not in d:
+            raise ProtocolError(f"{source}: {req} is missing: a protocol needs algorithms, gain_scales, "
+                                "duration_s and reference")
+    plant = d.get("plant", "pmsm")
+    if plant not in PLANTS:
+        c.fail("plant", plant, f"choose one of {', '.join(PLANTS)}")
+    rate = c.number("rate_hz", d.get("rate_hz", _DEFAULT_RATE[plant]), 100.0, 100000.0)
+    duration = c.number("duration_s", d["duration_s"], 0.0, 60.0, lo_open=True)
+    if round(duration * rate) < 2:
+        raise ProtocolError(f"{source}: duration_s={d['duration_s']!r} is out of range: a run needs at least "
+                            f"2 plant steps (>= {2 / rate:g} s at rate_hz={rate:g})")
+    algs = c.listing("algorithms", d["algorithms"])
+    for i, a in enumerate(algs):
+        if a not in ALGORITHMS:
+            c.fail(f"algorithms[{i}]", a, f"choose from {', '.join(ALGORITHMS)}")
+    if len(set(algs)) != len(algs):
+        c.fail("algorithms", algs, "each algorithm at most once")
+    scales = [c.number(f"gain_scales[{i}]", k, 0.01, 100.0) for i, k in enumerate(c.listing("gain_scales",
+                                                                                            d["gain_scales"]))]
+    if len(set(scales)) != len(scales):
+        c.fail("gain_scales", d["gain_scales"], "each gain scale at most once")
+    graw = c.mapping("gains", d.get("gains"), ALGORITHMS)
+    gains: dict[str, dict[str, float]] = {}
+    for a in ALGORITHMS:
+        base = dict(DEFAULT_GAINS[plant][a])
+        allowed = ("kp", "kd_s") if a == "io" else ("kp",)
+        given = c.mapping(f"gains.{a}", graw.get(a), allowed)
+        if "kp" in given:
+            base["kp"] = c.number(f"gains.{a}.kp", given["kp"], 0.0, 1e9)
+        if "kd_s" in given:
+            base["kd_s"] = c.number(f"gains.{a}.kd_s", given["kd_s"], 0.0, 10.0)
+        gains[a] = base
+    controller: dict[str, Any] = {}
+    _flatten("", c.mapping("controller", d.get("controller")), controller)
+    plant_params: dict[str, Any] = {}
+    _flatten("", c.mapping("plant_params", d.get("plant_params")), plant_params)
+    for name in controller:
+        if name in _RESERVED or name.startswith("reference."):
+            raise ProtocolError(f"{source}: controller.{name} is not allowed here: the algorithm and gains come "
+                                "from algorithms, gain_scales and gains, the reference from reference, the plant "
+                                "and rate from plant and rate_hz")
+    for name in plant_params:
+        if name in _PLANT_RESERVED:
+            raise ProtocolError(f"{source}: plant_params.{name} is not allowed here: the experiment sets it "
+                                "(load from load, plant, rate_hz and duration_s from the top level)")
+    over = bool(controller.get("allow_over_rated_speed", False))
+    limit = 1e9 if (plant != "pmsm" or over) else _RATED_RPM
+    reference = _profile(c, "reference", d["reference"], duration, first_at_zero=True, limit=limit)
+    if not reference.steps:
+        raise ProtocolError(f"{source}: reference.steps=[] is not allowed: at least one step is needed to score "
+                            "a step response")
+    load = _profile(c, "load", d.get("load"), duration, first_at_zero=False, limit=1e4)
+    name = d.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        c.fail("name", name, "expected a non-empty string")
+    desc = d.get("description", "")
+    if not isinstance(desc, str):
+        c.fail("description", desc, "expected a string")
+    return Protocol(name=name, plant=plant, rate_hz=rate, duration_s=duration, algorithms=tuple(algs),
+                    gain_scales=tuple(scales), gains=gains, reference=reference, load=load,
+                    controller=controller, plant_params=plant_params, description=desc.strip(), source=source)
+
+
+def load_protocol(path: Path | str) -> Protocol:
+    """Read and validate a protocol file (``ProtocolError``: one line naming the file)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProtocolError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ProtocolError(f"{p}: is a directory, not a protocol file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProtocolError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ProtocolError(f"{p}: not valid YAML{where}: {problem}") from None
+    if doc is None:
+        raise ProtocolError(f"{p}: the file is empty: a protocol needs at least algorithms, gain_scales, "
+                            "duration_s and reference")
+    return parse_protocol(doc, str(p))
