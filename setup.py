@@ -13,6 +13,7 @@ import os
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.dist import Distribution
 
 PACKAGE = "ifoadrc_ros"
 SYSTEM_ROS = bool(os.environ.get("ROS_DISTRO"))
@@ -42,9 +43,18 @@ ROS_WHEELS = [
     "ros-ament-index-python==1.11.0",
 ]
 TEST_REQUIRES = ["pytest==9.2.0", "pytest-timeout==2.4.0"]
+# Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against.
+BENCH_REQUIRES = ["gym-electric-motor==3.0.3", "gymnasium==1.4.0"]
 
 # Executables that `ros2 run ifoadrc_ros EXE` starts: name -> module with main().
-NODE_EXECUTABLES = {}
+# pip installs tools/ros2run/EXE (a launcher running `python -m MODULE`) as lib/ifoadrc_ros/EXE;
+# colcon (ROS_DISTRO set) installs console scripts there instead (setup.cfg).
+NODE_EXECUTABLES = {
+    "plant": "ifoadrc_ros.plant",
+    "controller": "ifoadrc_ros.controller",
+    "recorder": "ifoadrc_ros.recorder",
+    "replay": "ifoadrc_ros.replay",
+}
 
 console_scripts = ["ifoadrc = ifoadrc_ros.cli:main"]
 data_files = [
@@ -59,16 +69,32 @@ if SYSTEM_ROS:
     install_requires = CORE_REQUIRES
 else:
     # pip: console scripts go to bin/, so ros2-run launchers are installed as data.
-    data_files.append(("lib/" + PACKAGE, sorted(glob("tools/ros2run/*"))))
+    data_files.append(("lib/" + PACKAGE, [f"tools/ros2run/{exe}" for exe in NODE_EXECUTABLES]))
     install_requires = CORE_REQUIRES + ROS_WHEELS
 
+
+class _Distribution(Distribution):
+    """Distribution whose data_files also reach editable installs (``pip install -e .``).
+
+    setuptools' PEP 660 ``editable_wheel`` installs a category only when the distribution has a
+    ``has_<category>()`` method; ``has_data`` does not exist (only ``has_data_files``), so an
+    editable install silently drops every data file: the ament index marker, package.xml and the
+    lib/ifoadrc_ros launchers that ``ros2 run`` needs. Defining it puts them in the editable
+    wheel, which pip installs into the prefix (test/test_ros_packaging.py checks the result).
+    """
+
+    def has_data(self) -> bool:
+        return self.has_data_files()
+
+
 setup(
+    distclass=_Distribution,
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["ifoadrc_core", "ifoadrc_core.*", "ifoadrc_ros", "ifoadrc_ros.*"]),
     data_files=data_files,
     install_requires=install_requires,
-    extras_require={"test": TEST_REQUIRES},
+    extras_require={"test": TEST_REQUIRES, "bench": BENCH_REQUIRES},
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="ifoadrc developers",

@@ -4,7 +4,7 @@
 #   bash tools/run.sh main    # the main job (see README)
 #   bash tools/run.sh test    # the whole test suite
 #   bash tools/run.sh bench   # every benchmark in bench/
-# Idempotent: a second run reinstalls nothing unless setup.py or constraints.txt changed.
+# Idempotent: a second run reinstalls nothing unless setup.py, constraints.txt or a data file changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 job="${1:-main}"; shift || true
@@ -22,10 +22,13 @@ if [ ! -x "$venv/bin/python" ]; then
   fi
 fi
 stamp="$venv/.ifoadrc-installed"
-want="$( { cat setup.py setup.cfg constraints.txt package.xml tools/ros2run/* resource/* 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
+# The editable install copies its data files (ament index marker, package.xml, config/, launch/,
+# the lib/ifoadrc_ros launchers from tools/ros2run/) into the prefix: reinstall when one changes.
+want="$( { ls tools/ros2run config launch resource 2>/dev/null || true; cat setup.py setup.cfg constraints.txt package.xml \
+  tools/ros2run/* resource/* config/*.yaml launch/*.py 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing ifoadrc and pinned dependencies into $venv ..." >&2
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools>=70" >&2
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools==84.2.1" >&2
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[test]" >&2
   echo "$want" > "$stamp"
 fi
@@ -34,8 +37,14 @@ export AMENT_PREFIX_PATH="$PWD/$venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export MPLBACKEND=Agg
 
 case "$job" in
-  main)  exec "$venv/bin/ifoadrc" accuracy "$@" ;;
+  main)  exec "$venv/bin/ifoadrc" experiment config/experiment_section6.yaml --out out/experiment_section6 --force "$@" ;;
   test)  exec "$venv/bin/python" -m pytest "$@" ;;
-  bench) for b in bench/bench_*.py; do echo "== $b"; "$venv/bin/python" "$b" "$@"; done ;;
+  bench)
+    if [ ! -f "$venv/.ifoadrc-bench-installed" ] || [ "$(cat "$venv/.ifoadrc-bench-installed")" != "$want" ]; then
+      echo "[setup] installing the benchmark-only extra (gym-electric-motor) ..." >&2
+      "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[test,bench]" >&2
+      echo "$want" > "$venv/.ifoadrc-bench-installed"
+    fi
+    for b in bench/bench_*.py; do echo "== $b"; "$venv/bin/python" "$b" "$@"; done ;;
   *)     echo "usage: bash tools/run.sh main|test|bench [args]" >&2; exit 2 ;;
 esac

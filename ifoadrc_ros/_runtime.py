@@ -1,0 +1,135 @@
+"""Process runtime shared by the node executables: init, signals, executor, clean shutdown.
+
+Facts this module works around (rclpy 9.1.2, measured here, see test/test_ros_stack.py):
+
+* ``rclpy.experimental.EventsExecutor.spin()`` ignores SIGINT/SIGTERM (rclpy's own signal
+  handler shuts the context down, the events executor never notices and the process hangs);
+  ``SingleThreadedExecutor`` raises from inside its wait set after SIGTERM. So rclpy's handlers
+  are disabled, Python handlers complete a stop future, and the executor spins in slices of
+  ``SPIN_SLICE_S`` so the handlers run even when no message arrives.
+* Callbacks taking message info crash the events executor; the nodes use message-only
+  callbacks (raw bytes on the loop topics).
+
+:func:`run_nodes` is the ``main`` of every node executable: ``rclpy.init`` with the ROS
+arguments, build the nodes, spin until a signal or a node completes the stop future with an
+exit code, then destroy every node and shut down (the ``finally`` of STYLE.md).
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+
+__all__ = ["run_nodes", "make_executor", "EXECUTORS", "SPIN_SLICE_S", "request_stop", "wants_help", "node_main",
+           "diagnostics_message", "set_fifo_priority"]
+
+EXECUTORS = ("events", "single")
+SPIN_SLICE_S = 0.2
+
+
+def make_executor(kind: str | None = None):
+    """``events`` (default; ``rclpy.experimental.EventsExecutor``) or ``single``
+    (``SingleThreadedExecutor``); the environment variable ``IFOADRC_EXECUTOR`` overrides."""
+    kind = kind or os.environ.get("IFOADRC_EXECUTOR", "events")
+    if kind not in EXECUTORS:
+        raise ValueError(f"executor={kind!r} is not allowed: choose one of {', '.join(EXECUTORS)}")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """``-h``/``--help`` among the non-ROS arguments (those before ``--ros-args``)."""
+    from rclpy.utilities import remove_ros_args
+
+    return any(a in ("-h", "--help") for a in remove_ros_args(list(argv))[1:])
+
+
+def request_stop(stop: Future, code: int = 0) -> None:
+    """Complete the stop future with an exit code (first request wins)."""
+    if not stop.done():
+        stop.set_result(int(code))
+
+
+def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] | None = None,
+              executor: str | None = None) -> int:
+    """Init rclpy with ``argv`` (ROS arguments included), build ``factory(stop)``'s nodes, spin
+    them in one executor until SIGINT/SIGTERM or ``request_stop(stop, code)``; return the code
+    (0 after a signal). Every node is destroyed and rclpy shut down on every path."""
+    args = list(sys.argv if argv is None else argv)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = Future()
+    previous = {}
+
+    def on_signal(signum, _frame):
+        request_stop(stop, 0)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, on_signal)
+    nodes: list[Node] = []
+    ex = None
+    try:
+        nodes = list(factory(stop))
+        ex = make_executor(executor)
+        for node in nodes:
+            ex.add_node(node)
+        while not stop.done():
+            ex.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
+        return int(stop.result())
+    finally:
+        for node in nodes:
+            close = getattr(node, "close", None)
+            if close is not None:
+                try:
+                    close()
+                except Exception as exc:  # a failing close must not keep the others alive
+                    print(f"{node.get_name()}: close failed: {exc}", file=sys.stderr)
+        if ex is not None:
+            ex.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[str] | None = None) -> int:
+    """``main`` of a node executable: ``--help`` lists the parameters, else run one node."""
+    from ._parameters import MOTOR_FILE, help_text
+
+    args = list(sys.argv if argv is None else argv)
+    if wants_help(args):
+        print(help_text(executable, summary, (MOTOR_FILE, *specs)))
+        return 0
+    return run_nodes(lambda stop: [node_class(stop)], args)
+
+
+def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", message: str = "ok"):
+    """A ``/diagnostics`` DiagnosticArray with one status ``<node>: <what>`` (WARN with ``warn``)."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    st = DiagnosticStatus(level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK, hardware_id="ifoadrc",
+                          name=f"{node.get_fully_qualified_name()}: {what}", message=warn or message)
+    st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    msg = DiagnosticArray(status=[st])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
+def set_fifo_priority(node: Node, priority: int) -> None:
+    """SCHED_FIFO for the calling thread (0: leave the scheduling alone); a refusal is logged."""
+    if priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+        except (OSError, AttributeError) as exc:
+            node.get_logger().warning(f"realtime.priority={priority}: SCHED_FIFO refused ({exc}); normal scheduling")

@@ -1,0 +1,192 @@
+"""Parameters of the ``controller`` node and their mapping onto the core configurations.
+
+The node holds no control math: :func:`servo_config` turns the parameter values into the
+``ServoConfig`` of ``ifoadrc_core.simulation.SpeedServo`` (the same builders as the in-process
+Section VI study, so default parameters give exactly ``section6_servo_config("ifo")``), and
+:func:`stability_reason` runs the exact discrete-time check of ``ifoadrc_core.analysis``
+(``discrete_loop_stability``: eigenvalues of the implemented speed-loop controller's linear
+realization closed around the ZOH of the nominal plant `eq_45`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields, replace
+from typing import Any, Mapping
+
+from ifoadrc_core.controllers import CurrentLoopConfig
+from ifoadrc_core.motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_plant
+from ifoadrc_core.plants import PMSMParams
+from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
+
+from ._parameters import Spec
+
+__all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
+           "servo_changes", "ALGORITHMS"]
+
+ALGORITHMS = ("io", "fo", "ifo")
+_M = MOTOR_60ST_M00630C
+_S = PAPER_SCALING
+
+_MOTOR_FIELDS = (  # nominal model of the controller (read-only: the current loop is tuned on it)
+    ("rs_ohm", "stator resistance R_s", "ohm", 1e-6, 1e4),
+    ("ld_H", "d-axis inductance L_d", "H", 1e-9, 10.0),
+    ("lq_H", "q-axis inductance L_q", "H", 1e-9, 10.0),
+    ("psi_f_Wb", "PM flux linkage psi_f", "Wb", 1e-6, 100.0),
+    ("j_kg_m2", "total inertia J", "kg*m^2", 1e-9, 1e3),
+    ("b_N_m_s", "viscous friction B", "N*m*s/rad", 0.0, 1e3),
+    ("u_dc_V", "DC-bus voltage U_dc", "V", 1e-3, 1e5),
+    ("rated_speed_rpm", "rated speed (|speed_ref| limit)", "r/min", 1.0, 1e6),
+    ("current_limit_A", "current limit |i_dq*|", "A", 1e-6, 1e5),
+)
+
+CONTROLLER_SPECS: tuple[Spec, ...] = (
+    Spec("plant", "pmsm", "plant the controller is configured for: PMSM servo (speed + current loop) or the "
+         "Section V LTI plant (ADRC only, every tick)", choices=("pmsm", "lti"), read_only=True),
+    Spec("lti.a", [0.0, 26.08], "nominal LTI plant b/(s^2 + a_1 s + a_0): (a_0, a_1) (plant=lti)", read_only=True),
+    Spec("lti.b", 383.635, "nominal LTI plant gain b (plant=lti)", "", -1e12, 1e12, read_only=True),
+    Spec("rate_hz", 16000.0, "current-loop rate = plant rate (the lockstep tick is 1/rate_hz)", "Hz",
+         100.0, 100000.0, read_only=True),
+    Spec("speed_loop_divider", 2, "current-loop ticks per speed-loop sample (2: 8 kHz at 16 kHz)", "",
+         1, 64, read_only=True),
+    Spec("iq_unit", "A", "unit of the speed-loop output i_q*: amperes or per unit of 1/K_2",
+         choices=("A", "pu"), read_only=True),
+    Spec("algorithm", "ifo", "speed-loop ADRC (switch live, bumpless)", choices=ALGORITHMS),
+    Spec("gain_scale", 1.0, "K of Section VI: multiplies io.kp, fo.kp and ifo.kp", "", 0.01, 100.0),
+    Spec("io.kp", SECTION6["kip"], "K_ip of the IO-ADRC PD C_pd = K_ip (1 + K_id s) (eq_13)", "", 0.0, 1e9),
+    Spec("io.kd", SECTION6["kid_s"], "K_id of the IO-ADRC PD", "s", 0.0, 10.0),
+    Spec("fo.kp", SECTION6["kfp"], "K_fp of the FO-ADRC P law (eq:CP)", "", 0.0, 1e9),
+    Spec("ifo.kp", SECTION6["kfp"], "K_fp of the IFO-ADRC P law (eq:CP)", "", 0.0, 1e9),
+    Spec("omega_o", SECTION6["omega_o_rad_s"], "observer bandwidth omega_o (beta_i = C(n+1,i) omega_o^i)",
+         "rad/s", 1.0, 1e6),
+    Spec("gamma", SECTION6["gamma"], "fractional order gamma of the FO/IFO-ESO", "", 0.01, 0.99),
+    Spec("b0", 0.0, "nominal gain b0 of the speed loop; 0 = from the nominal motor (eq_45 numerator)",
+         "1/(A*s^2) per unit speed", 0.0, 1e12),
+    Spec("fo_method", SECTION6["method"], "discretization of s^r", choices=("irid", "oustaloup", "gl")),
+    Spec("fo_order", SECTION6["order"], "order of the s^r discretization", "", 2, 12),
+    Spec("current_loop.bandwidth_rad_s", 5000.0, "current-loop bandwidth alpha (k_p = alpha L, k_i = alpha R)",
+         "rad/s", 1.0, 1e7),
+    Spec("current_loop.kp_d", 0.0, "explicit d-axis proportional gain (0 = from the bandwidth)", "V/A", 0.0, 1e6),
+    Spec("current_loop.ki_d", 0.0, "explicit d-axis integral gain (0 = from the bandwidth)", "V/(A*s)", 0.0, 1e9),
+    Spec("current_loop.kp_q", 0.0, "explicit q-axis proportional gain (0 = from the bandwidth)", "V/A", 0.0, 1e6),
+    Spec("current_loop.ki_q", 0.0, "explicit q-axis integral gain (0 = from the bandwidth)", "V/(A*s)", 0.0, 1e9),
+    Spec("current_loop.current_limit_A", 0.0, "limit of |i_dq*| and of the speed-loop output "
+         "(0 = motor.current_limit_A)", "A", 0.0, 1e5),
+    Spec("current_loop.voltage_limit_V", 0.0, "limit of |u_dq| (0 = U_dc/sqrt 3)", "V", 0.0, 1e5),
+    Spec("current_loop.decoupling", True, "dq decoupling feed-forward"),
+    Spec("ideal_current_loop", False, "command the currents (G_i = 1) instead of voltages", read_only=True),
+    Spec("allow_over_rated_speed", False, "accept |speed_ref| above motor.rated_speed_rpm"),
+    Spec("scaling.speed_base_rpm", _S.speed_base_rpm, "1/K_1: r/min per unit of speed", "r/min", 1e-3, 1e7,
+         read_only=True),
+    Spec("scaling.current_base_A", _S.current_base_A, "1/K_2: amperes per unit of current", "A", 1e-6, 1e5,
+         read_only=True),
+    Spec("scaling.speed_filter_tc_s", _S.speed_filter_tc_s, "T_i of the speed feedback filter (nominal model)",
+         "s", 1e-6, 10.0, read_only=True),
+    *(Spec(f"motor.{name}", float(getattr(_M, name)), f"nominal {what}", unit, lo, hi, read_only=True)
+      for name, what, unit, lo, hi in _MOTOR_FIELDS),
+    Spec("motor.pole_pairs", _M.pole_pairs, "nominal pole pairs p", "", 1, 100, read_only=True),
+    Spec("reference.initial_rpm", 0.0, "speed reference before reference.times_s[0]", "r/min", -1e6, 1e6),
+    Spec("reference.times_s", [0.0], "simulation times of the reference steps", "s"),
+    Spec("reference.values_rpm", [0.0], "reference from each time on (a speed_ref message overrides)", "r/min"),
+    Spec("realtime.priority", 0, "SCHED_FIFO priority of the node's executor thread (0: normal scheduling; needs "
+         "CAP_SYS_NICE)", "", 0, 99, read_only=True),
+    Spec("stability_check", True, "reject parameter sets the discrete-time stability check finds unstable"),
+    Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
+)
+
+
+def nominal_motor(v: Mapping[str, Any]) -> PMSMParams:
+    kw = {name: float(v[f"motor.{name}"]) for name, *_ in _MOTOR_FIELDS}
+    return replace(_M, pole_pairs=int(v["motor.pole_pairs"]), **kw)
+
+
+def _scaling(v: Mapping[str, Any]) -> SpeedLoopScaling:
+    return replace(_S, speed_base_rpm=float(v["scaling.speed_base_rpm"]),
+                   current_base_A=float(v["scaling.current_base_A"]),
+                   speed_filter_tc_s=float(v["scaling.speed_filter_tc_s"]))
+
+
+def servo_config(v: Mapping[str, Any]) -> ServoConfig:
+    """The ``ServoConfig`` the parameter values describe (``ValueError`` naming the field)."""
+    motor, scaling = nominal_motor(v), _scaling(v)
+    rate = float(v["rate_hz"])
+    speed_rate = rate / int(v["speed_loop_divider"])
+    ilim = float(v["current_loop.current_limit_A"]) or motor.current_limit_A
+    alg = v["algorithm"]
+    kfp = float(v["ifo.kp"] if alg == "ifo" else v["fo.kp"])
+    adrc = section6_adrc_config(
+        alg, float(v["gain_scale"]), motor=motor, scaling=scaling, iq_unit=v["iq_unit"],
+        b0=float(v["b0"]) or None, omega_o_rad_s=float(v["omega_o"]), gamma=float(v["gamma"]),
+        method=v["fo_method"], order=int(v["fo_order"]), kfp=kfp, kip=float(v["io.kp"]),
+        kid_s=float(v["io.kd"]), speed_loop_rate_hz=speed_rate, current_limit_A=ilim)
+    gains = {f"{k}_V_per_A" + ("_s" if k.startswith("ki") else ""): float(v[f"current_loop.{k}"]) or None
+             for k in ("kp_d", "ki_d", "kp_q", "ki_q")}
+    cl = CurrentLoopConfig.from_motor(
+        motor, ts_s=1.0 / rate, bandwidth_rad_s=float(v["current_loop.bandwidth_rad_s"]), current_limit_A=ilim,
+        voltage_limit_V=float(v["current_loop.voltage_limit_V"]) or motor.voltage_limit_V,
+        decoupling=bool(v["current_loop.decoupling"]), **gains)
+    return ServoConfig(current_loop=cl, speed_loop=adrc, current_loop_rate_hz=rate, speed_loop_rate_hz=speed_rate,
+                       scaling=scaling, iq_unit=v["iq_unit"], rated_speed_rpm=motor.rated_speed_rpm,
+                       allow_over_rated_speed=bool(v["allow_over_rated_speed"]),
+                       ideal_current_loop=bool(v["ideal_current_loop"]),
+                       label=f"{alg}-adrc K={float(v['gain_scale']):g}")
+
+
+def lti_adrc_config(v: Mapping[str, Any]):
+    """``ADRCConfig`` of the Section V loop (plant=lti): ADRC at rate_hz, no output limit."""
+    a = tuple(float(x) for x in v["lti.a"])
+    if len(a) != 2:
+        raise ValueError(f"lti.a={list(a)!r} is out of range: the LTI plant is b/(s^2 + a_1 s + a_0), give (a_0, a_1)")
+    alg = v["algorithm"]
+    return section6_adrc_config(
+        alg, float(v["gain_scale"]), b0=float(v["b0"]) or float(v["lti.b"]), omega_o_rad_s=float(v["omega_o"]),
+        gamma=float(v["gamma"]), method=v["fo_method"], order=int(v["fo_order"]),
+        kfp=float(v["ifo.kp"] if alg == "ifo" else v["fo.kp"]), kip=float(v["io.kp"]), kid_s=float(v["io.kd"]),
+        speed_loop_rate_hz=float(v["rate_hz"]), current_limit_A=math.inf)
+
+
+def controller_config(v: Mapping[str, Any]):
+    """``ServoConfig`` (plant=pmsm) or ``ADRCConfig`` (plant=lti) of the parameter values."""
+    return lti_adrc_config(v) if v["plant"] == "lti" else servo_config(v)
+
+
+def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
+    """Why the speed loop of ``cfg`` is unstable with the nominal plant (None when stable)."""
+    from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
+    from ifoadrc_core.controllers import ADRCController
+
+    if isinstance(cfg, ServoConfig):
+        num, den = speed_loop_plant(nominal_motor(v), _scaling(v), cfg.iq_unit)
+        b, a1, a0 = num[0], den[1], den[2]
+        adrc, label, what = cfg.speed_loop, cfg.label, "speed-loop plant"
+    else:
+        b, (a0, a1) = float(v["lti.b"]), (float(x) for x in v["lti.a"])
+        adrc, label, what = cfg, f"{cfg.kind}-adrc K={float(v['gain_scale']):g}", "LTI plant"
+    ts = adrc.ts_s
+    res = discrete_loop_stability(ADRCController(adrc).linear_realization(), plant_ss_zoh(b, (a0, a1), ts))
+    if res.stable:
+        return None
+    return (f"rule 'discrete-time closed-loop stability': {label} with the nominal {what} "
+            f"G(s) = {b:.6g}/(s^2 + {a1:.6g} s + {a0:.6g}) (ZOH, ts = {ts:g} s) is unstable: spectral radius "
+            f"{res.spectral_radius:.6f} >= 1")
+
+
+def servo_changes(old, new) -> dict[str, Any]:
+    """Keyword changes that turn a ``SpeedServo`` configured with ``old`` into ``new``
+    (``SpeedServo.schedule``/``reconfigure`` names); for ``ADRCConfig`` the
+    ``ADRCController.reconfigure`` keywords."""
+    ch: dict[str, Any] = {}
+    if not isinstance(new, ServoConfig):
+        if new != old:
+            ch.update(eso=new.eso, kp=new.kp, kd=new.kd, u_min=new.u_min, u_max=new.u_max)
+        return ch
+    if new.speed_loop != old.speed_loop:
+        s = new.speed_loop
+        ch.update(eso=s.eso, kp=s.kp, kd=s.kd, u_min=s.u_min, u_max=s.u_max)
+    for f in fields(CurrentLoopConfig):
+        a, b = getattr(old.current_loop, f.name), getattr(new.current_loop, f.name)
+        if a != b:
+            ch[f.name] = b
+    for name in ("rated_speed_rpm", "allow_over_rated_speed", "i_d_ref_A"):
+        if getattr(old, name) != getattr(new, name):
+            ch[name] = getattr(new, name)
+    return ch

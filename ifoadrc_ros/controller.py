@@ -1,0 +1,233 @@
+"""``controller`` node: the speed servo (IO/FO/IFO-ADRC speed loop + dq PI current loop).
+
+Hosts ``ifoadrc_core.simulation.SpeedServo`` (with ``plant:=lti``: ``ADRCController`` of the
+Section V loop, ``u = ctrl.step(r, y)`` every tick); per measurement it does exactly what one tick of
+the in-process engine does, ``command = servo.step(measurement, reference(t_k))``, and answers
+with the command stamped like the measurement (t_k = k·ts recovered from the stamp, so the
+reference is evaluated at the engine's instants). A repeated measurement (the plant
+retransmits when an answer is late) is answered again from a cache without stepping.
+
+Topics (see ``ifoadrc_ros.topics``): subscribes ``measurement`` (JointState, raw) and
+``speed_ref`` (Float64, r/min: from its arrival on it replaces the reference profile);
+publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz).
+
+Parameters: ``ifoadrc_ros._servo_params.CONTROLLER_SPECS``. One set-parameters callback
+validates the whole set (ranges, choices, the core configuration's own rules and the exact
+discrete-time stability check); an accepted set is handed to ``SpeedServo.schedule`` and takes
+effect at the start of the next step (the log line names that tick).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.task import Future
+
+from ifoadrc_core.simulation import Piecewise
+
+from . import topics
+from ._cdr import JointStateCodec, parse_joint_state
+from ._parameters import candidate, declare_checked
+from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
+from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
+from ._servo_params import CONTROLLER_SPECS, controller_config, servo_changes, stability_reason
+
+__all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
+
+MEASUREMENT_NAMES = PMSM_MEASUREMENT
+_NS = 1_000_000_000
+
+
+def reference_profile(v: dict[str, Any]) -> Piecewise:
+    """The piecewise-constant reference; ``ValueError`` if it exceeds the rated speed (PMSM)."""
+    ref = Piecewise(tuple(v["reference.times_s"]), tuple(v["reference.values_rpm"]), float(v["reference.initial_rpm"]))
+    _check_speed(v, max((abs(x) for x in (ref.initial, *ref.values)), default=0.0), "reference.values_rpm")
+    return ref
+
+
+def _speed_loop(cfg):
+    """The ADRC part of a ServoConfig (PMSM) or the ADRCConfig itself (LTI)."""
+    return getattr(cfg, "speed_loop", cfg)
+
+
+def _check_speed(v: dict[str, Any], speed_rpm: float, name: str) -> None:
+    rated = float(v["motor.rated_speed_rpm"])
+    if v["plant"] == "pmsm" and not v["allow_over_rated_speed"] and abs(speed_rpm) > rated:
+        raise ValueError(f"{name} reaches {speed_rpm:g} r/min: it is out of range, |speed| must be <= the rated "
+                         f"speed {rated:g} r/min unless allow_over_rated_speed is true")
+
+
+class ControllerNode(Node):
+    def __init__(self, stop: Future, name: str = "controller", **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self._stop = stop
+        self._specs, self._values = declare_checked(self, CONTROLLER_SPECS)
+        self._config = controller_config(self._values)
+        if self._values["stability_check"]:
+            reason = stability_reason(self._values, self._config)
+            if reason:
+                raise ValueError(reason)
+        self._ref = reference_profile(self._values)
+        self.host = ADRCHost(self._config) if self._values["plant"] == "lti" else ServoHost(self._config)
+        self._ts = 1.0 / float(self._values["rate_hz"])
+        self._ts_ns = round(self._ts * _NS)
+        self._div = self.host.divider
+        self._est_every = int(self._values["estimates_every"])
+        self._topic_ref: float | None = None
+        self._candidate: tuple[dict, Any, dict] | None = None
+        self._applied: list[str] = []  # accepted sets waiting for their first step (for the log)
+        self._param_seq = 0
+        self._last_stamp = -1
+        self._last_reply = b""
+        self._last_wall = 0.0
+        self._steps = 0
+        self._compute_us: deque[float] = deque(maxlen=4096)
+        self._period_us: deque[float] = deque(maxlen=4096)
+        self._mcodec = JointStateCodec(self.host.in_names, self.host.frame)
+        self._ccodec = JointStateCodec(self.host.out_names)
+        self._ecodec: JointStateCodec | None = None
+        self._cmd_pub = self.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
+        self._est_pub = self.create_publisher(topics.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, topics.LOOP_QOS)
+        self._send_cmd = topics.raw_publisher(self._cmd_pub)
+        self._send_est = topics.raw_publisher(self._est_pub)
+        self._diag_pub = self.create_publisher(topics.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
+        self.create_subscription(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
+                                 topics.LOOP_QOS, raw=True)
+        self.create_subscription(topics.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
+        set_fifo_priority(self, self._values["realtime.priority"])  # the executor runs in this thread
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._accept)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f"{self.host.label}: speed loop {1.0 / (self._ts * self._div):g} Hz, current loop "
+                               f"{1.0 / self._ts:g} Hz; waiting for measurements")
+
+    # ------------------------------------------------------------------ parameters
+    def _validate(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        cand, reason = candidate(self._specs, self._values, params)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        try:
+            cfg = controller_config(cand)
+            ref = reference_profile(cand)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        if cand["stability_check"] and _speed_loop(cfg) != _speed_loop(self._config):
+            try:
+                reason = stability_reason(cand, cfg)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                reason = f"the stability check could not be evaluated: {exc}"
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        self._candidate = (cand, cfg, {"ref": ref, "names": [p.name for p in params]})
+        return SetParametersResult(successful=True)
+
+    def _accept(self, params) -> None:
+        if self._candidate is None:
+            return
+        cand, cfg, extra = self._candidate
+        self._candidate = None
+        changes = servo_changes(self._config, cfg)
+        if changes:
+            self.host.schedule(changes)
+        self._config, self._values, self._ref = cfg, cand, extra["ref"]
+        self.host.label = getattr(cfg, "label", self.host.label)
+        self._est_every = int(cand["estimates_every"])
+        self._param_seq += 1
+        self._applied.append(", ".join(f"{n}={cand[n]!r}" for n in extra["names"]))
+
+    # ------------------------------------------------------------------ loop
+    def _on_speed_ref(self, msg) -> None:
+        try:
+            if not math.isfinite(msg.data):
+                raise ValueError(f"speed_ref={msg.data!r} is not allowed: it must be finite")
+            _check_speed(self._values, msg.data, "speed_ref")
+        except ValueError as exc:
+            self.get_logger().warning(f"ignored: {exc}")
+            return
+        self._topic_ref = float(msg.data)
+
+    def _relayout(self, data: bytes) -> tuple[int, int, tuple[float, ...]]:
+        sec, nsec, frame, names, position, _, _ = parse_joint_state(data)
+        if tuple(names) != self.host.in_names:
+            raise ValueError(f"measurement with names {names} (frame {frame!r}) does not fit the controller "
+                             f"(plant={self._values['plant']!r}: {list(self.host.in_names)})")
+        self._mcodec = JointStateCodec(self.host.in_names, frame)
+        return sec, nsec, tuple(position)
+
+    def _on_measurement(self, data: bytes) -> None:
+        t0 = time.perf_counter()
+        try:
+            dec = self._mcodec.decode(data) or self._relayout(data)
+            sec, nsec, vals = dec
+            stamp = sec * _NS + nsec
+            if stamp == self._last_stamp:
+                self._send_cmd(self._last_reply)  # retransmitted measurement: same answer
+                return
+            k = round(stamp / self._ts_ns)
+            t = k * self._ts
+            if stamp < self._last_stamp:
+                self.get_logger().warning(f"measurement time went back to t={t:g} s: resetting the servo")
+                self.host.reset()
+            ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
+            speed_sample = self.host.tick % self._div == 0
+            reply = self._ccodec.encode(sec, nsec, self.host.step(t, vals, ref))
+            self._send_cmd(reply)
+        except Exception as exc:  # a failing step stops the node (the plant times out safely)
+            self.get_logger().error(f"controller step failed: {exc}")
+            request_stop(self._stop, 1)
+            return
+        self._last_stamp, self._last_reply = stamp, reply
+        self._steps += 1
+        if self._applied:
+            self.get_logger().info(f"parameters applied at tick {k} (t = {t:.6f} s): {'; '.join(self._applied)}")
+            self._applied.clear()
+        period = (t0 - self._last_wall) * 1e6 if self._last_wall else 0.0
+        self._last_wall = t0
+        if speed_sample and self._est_every and ((self.host.tick - 1) // self._div) % self._est_every == 0:
+            self._publish_estimates(sec, nsec, ref, t0, period)
+        self._compute_us.append((time.perf_counter() - t0) * 1e6)
+        self._period_us.append(period)
+
+    def _publish_estimates(self, sec: int, nsec: int, ref: float, t0: float, period_us: float) -> None:
+        names, values = self.host.estimates()
+        names = tuple(names) + ("speed_ref_rpm", "param_seq", "compute_us", "period_us")
+        if self._ecodec is None or self._ecodec.names != names:
+            self._ecodec = JointStateCodec(names)
+        values += [ref, float(self._param_seq), (time.perf_counter() - t0) * 1e6, period_us]
+        self._send_est(self._ecodec.encode(sec, nsec, values))
+
+    def close(self) -> None:
+        """Before the node goes: let every subscriber acknowledge the last messages."""
+        topics.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
+
+    def _publish_diagnostics(self) -> None:
+        comp = sorted(self._compute_us)
+        per = sorted(p for p in self._period_us if p > 0)
+
+        def pct(xs, q):
+            return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else 0.0
+
+        self._diag_pub.publish(diagnostics_message(self, "servo", {
+            "steps": self._steps, "tick": self.host.tick, "param_seq": self._param_seq,
+            "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
+            "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}"},
+            message=self.host.label))
+
+
+SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current loop (or, with plant:=lti, the "
+           "ADRC of Section V alone); answers every 'measurement' with a 'command' stamped like it.")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return node_main("controller", SUMMARY, CONTROLLER_SPECS, ControllerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

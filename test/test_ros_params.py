@@ -1,0 +1,148 @@
+"""Parameters of the nodes: descriptors, defaults = the paper's configurations, the single
+validating callback (in-process nodes, no second process), the shipped parameter files."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def rclpy_ready(ros_env):
+    import rclpy
+
+    rclpy.init(args=[])
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("alg", ["io", "fo", "ifo"])
+def test_default_parameters_are_section6(alg):
+    from ifoadrc_core.simulation import section6_servo_config
+
+    from ifoadrc_ros._servo_params import CONTROLLER_SPECS, servo_config
+
+    v = {s.name: s.default for s in CONTROLLER_SPECS} | {"algorithm": alg}
+    assert servo_config(v) == section6_servo_config(alg)
+    v["gain_scale"] = 1.4
+    assert servo_config(v) == section6_servo_config(alg, 1.4)
+
+
+def test_specs_are_complete():
+    from ifoadrc_ros._parameters import check_value
+    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
+    from ifoadrc_ros.plant import PLANT_SPECS
+
+    for specs in (CONTROLLER_SPECS, PLANT_SPECS):
+        names = [s.name for s in specs]
+        assert len(names) == len(set(names))
+        for s in specs:
+            assert s.description and check_value(s, s.default) is None, s.name
+    need = {"algorithm", "io.kp", "io.kd", "fo.kp", "ifo.kp", "gain_scale", "omega_o", "gamma", "b0", "fo_method",
+            "fo_order", "current_loop.bandwidth_rad_s", "current_loop.current_limit_A"}
+    assert need <= {s.name for s in CONTROLLER_SPECS}
+    ro = {s.name for s in CONTROLLER_SPECS if s.read_only}
+    assert {"rate_hz", "plant", "motor.rs_ohm"} <= ro and not (need & ro)
+    assert {"load_torque_N_m", "sensors.seed", "motor.j_kg_m2"} <= {s.name for s in PLANT_SPECS if not s.read_only}
+
+
+def test_controller_callback_validates_the_whole_set(rclpy_ready):
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.controller import ControllerNode
+
+    node = ControllerNode(Future())
+    try:
+        d = node.describe_parameter("gain_scale")
+        assert d.floating_point_range[0].from_value == 0.01 and "K of Section VI" in d.description
+        assert node.describe_parameter("rate_hz").read_only
+        assert "one of: io, fo, ifo" in node.describe_parameter("algorithm").additional_constraints
+        res = node.set_parameters_atomically([Parameter("algorithm", value="fo"), Parameter("gain_scale", value=50.0)])
+        assert not res.successful and "discrete-time closed-loop stability" in res.reason
+        assert node.get_parameter("algorithm").value == "ifo" and node.get_parameter("gain_scale").value == 1.0
+        res = node.set_parameters_atomically([Parameter("fo_order", value=40)])
+        assert not res.successful and "fo_order" in res.reason
+        res = node.set_parameters_atomically([Parameter("reference.times_s", value=[0.0, 0.1]),
+                                              Parameter("reference.values_rpm", value=[1.0])])
+        assert not res.successful and "times_s" in res.reason
+        res = node.set_parameters_atomically([Parameter("reference.values_rpm", value=[3500.0])])
+        assert not res.successful and "rated speed" in res.reason
+        assert node.set_parameters_atomically([Parameter("algorithm", value="io")]).successful
+        assert node.host.servo._pending["kp"] == pytest.approx(2314.69)  # handed over at the step boundary
+    finally:
+        node.destroy_node()
+
+
+def test_lti_controller_takes_live_changes(rclpy_ready):
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.controller import ControllerNode
+
+    node = ControllerNode(Future(), parameter_overrides=[Parameter("plant", value="lti"),
+                                                        Parameter("rate_hz", value=8000.0)])
+    try:
+        assert node.host.ctrl.config.eso.b0 == 383.635  # b0 = 0 -> the nominal LTI b
+        assert node.set_parameters_atomically([Parameter("gain_scale", value=1.2)]).successful
+        assert node.host.ctrl._pending[0].kp == pytest.approx(1.2 * 750.0)
+        res = node.set_parameters_atomically([Parameter("omega_o", value=20000.0)])
+        assert not res.successful and "stability" in res.reason, res.reason
+    finally:
+        node.destroy_node()
+
+
+def test_plant_rejects_invalid_motor_and_keeps_old(rclpy_ready):
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.plant import PlantNode
+
+    node = PlantNode(Future())
+    try:
+        res = node.set_parameters_atomically([Parameter("motor.rs_ohm", value=0.0)])
+        assert not res.successful and "rs_ohm" in res.reason
+        assert node.get_parameter("motor.rs_ohm").value == 11.6
+        assert node.set_parameters_atomically([Parameter("load_torque_N_m", value=0.2)]).successful
+        assert node.host.model.load_torque_at(0.0) == 0.2  # not waiting for a command: applied at once
+    finally:
+        node.destroy_node()
+
+
+def test_motor_file_sets_the_motor_defaults(rclpy_ready, tmp_path):
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.plant import PlantNode
+
+    f = tmp_path / "motor.yaml"
+    f.write_text((ROOT / "config" / "motor_60st_m00630c.yaml").read_text().replace("rs_ohm: 11.6", "rs_ohm: 12.5"))
+    node = PlantNode(Future(), parameter_overrides=[Parameter("motor_file", value=str(f))])
+    try:
+        assert node.get_parameter("motor.rs_ohm").value == 12.5
+        assert node.host.model.params.rs_ohm == 12.5
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "config").glob("servo_*.yaml")), ids=lambda p: p.name)
+def test_shipped_parameter_files_name_declared_parameters(path):
+    from rclpy.parameter import parameter_dict_from_yaml_file
+
+    from ifoadrc_ros._parameters import MOTOR_FILE
+    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
+    from ifoadrc_ros.plant import PLANT_SPECS
+
+    declared = {"controller": {s.name for s in CONTROLLER_SPECS} | {MOTOR_FILE.name},
+                "plant": {s.name for s in PLANT_SPECS} | {MOTOR_FILE.name}}
+    for node, specs in declared.items():
+        params = parameter_dict_from_yaml_file(str(path), target_nodes=[f"/**/{node}"])
+        assert params, f"{path.name} has no section for {node}"
+        unknown = set(params) - specs
+        assert not unknown, f"{path.name}: {sorted(unknown)} are not parameters of {node}"
