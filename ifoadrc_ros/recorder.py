@@ -294,6 +294,9 @@ class Recorder(Node):
                 self._snapshot_pending[node] = state = {"client": client, "future": None}
             if state["future"] is None:
                 if state["client"].services_are_ready():
+                    # the snapshot is logged at the time of this request, so every change
+                    # logged after it (also one racing with the get) is applied on top of it
+                    state["request_ns"] = time.time_ns()
                     state["future"] = state["client"].list_parameters([], 0)
                     state["stage"] = "list"
             elif state["future"].done():
@@ -305,7 +308,7 @@ class Recorder(Node):
                 else:
                     values = {n: parameter_value_to_python(v)
                               for n, v in zip(state["names"], result.values)}
-                    self._write_snapshot(node, values)
+                    self._write_snapshot(node, values, state["request_ns"])
                     del self._snapshot_pending[node]
         if self._snapshot_pending and time.monotonic() > self._snapshot_deadline:
             missing = ", ".join(self._snapshot_pending)
@@ -313,13 +316,12 @@ class Recorder(Node):
             self.bag.custom_data["ifoadrc.snapshot_missing"] = missing
             self._snapshot_pending.clear()
 
-    def _write_snapshot(self, node: str, values: dict) -> None:
+    def _write_snapshot(self, node: str, values: dict, request_ns: int) -> None:
         if self._snapshot_topic_id is None:
             self._snapshot_topic_id = self.bag.add_topic(
                 SNAPSHOT_TOPIC, "rcl_interfaces/msg/ParameterEvent",
                 qos=(QosProfile(depth=len(values) or 1, durability="transient_local"),))
-        now = time.time_ns()
-        self.bag.write(self._snapshot_topic_id, now, encode_parameter_event(node, values, now))
+        self.bag.write(self._snapshot_topic_id, request_ns, encode_parameter_event(node, values, request_ns))
         self.get_logger().info(f"parameter snapshot of {node}: {len(values)} parameters")
 
     # -- reporting and closing ---------------------------------------------------------------------

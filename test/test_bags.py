@@ -247,6 +247,23 @@ def test_parameter_snapshot_and_changes(tmp_path):
     assert msgs[1].node == "/plant" and len(msgs[1].new_parameters) == len(values)
 
 
+def test_a_change_racing_with_the_snapshot_request_is_not_lost(tmp_path):
+    """The recorder logs a snapshot at the time it requested the parameters and writes it when
+    the answer comes; a set logged in between (written to the file before the snapshot) must be
+    applied on top of the snapshot, whether or not the answer already held it."""
+    with BagWriter(tmp_path / "r") as bag:
+        snap = bag.add_topic("/ifoadrc/parameter_snapshot", "rcl_interfaces/msg/ParameterEvent")
+        ev = bag.add_topic("/parameter_events", "rcl_interfaces/msg/ParameterEvent")
+        bag.write(ev, 100, encode_parameter_event("/controller", {}, 100, changed={"gain_scale": 1.4}))
+        bag.write(ev, 120, encode_parameter_event("/controller", {}, 120, changed={"ifo.kp": 1050.0}))
+        bag.write(snap, 100, encode_parameter_event("/controller", {"ifo.kp": 750.0, "algorithm": "ifo"}, 100))
+    with open_bag(tmp_path / "r") as bag:
+        log = read_parameter_log(bag)
+    assert log.snapshot_time_ns == {"/controller": 100}
+    assert log.at("/controller", 110)["ifo.kp"] == 750.0 and log.at("/controller", 110)["gain_scale"] == 1.4
+    assert log.at("/controller", 120)["ifo.kp"] == 1050.0 and log.at("/controller", 130)["algorithm"] == "ifo"
+
+
 def test_writer_rejects_bad_configuration(tmp_path):
     with pytest.raises(ValueError, match="compression='gzip' is not supported"):
         BagWriter(tmp_path / "a", compression="gzip")

@@ -127,8 +127,10 @@ class ParameterLog:
 def read_parameter_log(bag) -> ParameterLog:
     """The :class:`ParameterLog` of an open :class:`~ifoadrc_core.bags.Bag`.
 
-    Events logged before a node's snapshot are not applied on top of it (the snapshot already
-    holds their effect).
+    The recorder logs a node's snapshot at the time it requested the parameters. Events logged
+    before that are not applied on top of it (the snapshot already holds their effect); events
+    logged at or after it are, so a set racing with the request is never lost (re-applying a
+    value the snapshot already holds changes nothing).
     """
     log = ParameterLog()
     topics = [t for t in (SNAPSHOT_TOPIC, EVENTS_TOPIC) if t in bag.topics]
@@ -145,5 +147,5 @@ def read_parameter_log(bag) -> ParameterLog:
                 value = None if kind == "deleted" else parameter_value(p.value)
                 events.append(ParameterChange(raw.log_time_ns, stamp, msg.node, p.name, value, kind))
     log.changes = [e for e in events
-                   if e.log_time_ns > log.snapshot_time_ns.get(e.node, -1)]
+                   if e.log_time_ns >= log.snapshot_time_ns.get(e.node, -1)]
     return log
