@@ -6,8 +6,9 @@ import rclpy.
 """
 from __future__ import annotations
 
-import importlib
 import sys
+
+from ifoadrc_core.reports._dispatch import Registry
 
 # name -> (module with main(argv), one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -21,25 +22,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _usage() -> str:
-    lines = ["usage: ifoadrc COMMAND [ARGS...]", "", "commands:"]
-    lines += [f"  {name:<11} {help_}" for name, (_, help_) in COMMANDS.items()]
-    lines.append("\n'ifoadrc COMMAND --help' shows the options of a command.")
-    return "\n".join(lines)
-
-
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print(_usage())
-        return 0 if argv else 2
-    name, rest = argv[0], argv[1:]
-    if name not in COMMANDS:
-        print(f"ifoadrc: unknown command {name!r}; choose one of {', '.join(COMMANDS)}", file=sys.stderr)
-        return 2
-    module = importlib.import_module(COMMANDS[name][0])
     try:
-        return int(module.main(rest) or 0)
+        return Registry("ifoadrc", "COMMAND", "[ARGS...]", "command", "commands", COMMANDS).run(
+            sys.argv[1:] if argv is None else argv)
     except KeyboardInterrupt:
         print("ifoadrc: interrupted", file=sys.stderr)
         return 130

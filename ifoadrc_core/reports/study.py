@@ -6,8 +6,7 @@ registry below maps names to modules (imported only when run). Add a study with 
 """
 from __future__ import annotations
 
-import importlib
-import sys
+from ._dispatch import Registry
 
 # name -> (module with main(argv), one-line help)
 STUDIES: dict[str, tuple[str, str]] = {
@@ -23,20 +22,5 @@ def register(name: str, module: str, help_: str) -> None:
     STUDIES[name] = (module, help_)
 
 
-def _usage() -> str:
-    lines = ["usage: ifoadrc study NAME --out DIR [options]", "", "studies:"]
-    lines += [f"  {name:<10} {help_}" for name, (_, help_) in STUDIES.items()]
-    lines.append("\n'ifoadrc study NAME --help' shows the options of a study.")
-    return "\n".join(lines)
-
-
 def main(argv: list[str]) -> int:
-    argv = list(argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print(_usage())
-        return 0 if argv else 2
-    name, rest = argv[0], argv[1:]
-    if name not in STUDIES:
-        print(f"ifoadrc study: unknown study {name!r}; choose one of {', '.join(STUDIES)}", file=sys.stderr)
-        return 2
-    return int(importlib.import_module(STUDIES[name][0]).main(rest) or 0)
+    return Registry("ifoadrc study", "NAME", "--out DIR [options]", "study", "studies", STUDIES).run(argv)
