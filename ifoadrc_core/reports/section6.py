@@ -33,6 +33,7 @@ from ..motors import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPE
     speed_loop_plant
 from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
 from . import _section6_figures as fig
+from .score import _clean
 
 ALGORITHMS = ("io", "fo", "ifo")
 LABEL = fig.LABEL
@@ -220,20 +221,6 @@ def _write_table(outdir: Path, stem: str, rows: list, cols: tuple) -> str:
     (outdir / f"{stem}.md").write_text(md)
     (outdir / f"{stem}.csv").write_text(render_csv(rows, cols))
     return md
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def main(argv: list[str]) -> int:

@@ -105,10 +105,12 @@ def _columns_of(obj_list: list[Any], prefix: str) -> dict[str, np.ndarray]:
         get1 = attrgetter(names[0])
         rows = [(get1(o),) if type(o) is cls else nan_row for o in obj_list]
     else:
-        get = attrgetter(*names)
-        try:
-            rows = list(map(get, obj_list))  # one type throughout (the common case)
-        except AttributeError:
+        try:  # one type throughout (the common case): each column straight from the objects
+            n = len(obj_list)
+            return {prefix + name: np.fromiter(map(attrgetter(name), obj_list), dtype=float, count=n)
+                    for name in names}
+        except (AttributeError, TypeError, ValueError):  # missing objects, or values fromiter rejects
+            get = attrgetter(*names)
             rows = [get(o) if type(o) is cls else nan_row for o in obj_list]
     return _to_columns(rows, names, prefix)
 

@@ -105,6 +105,15 @@ class ServoConfig:
 
 
 _SERVO_KEYS = ("rated_speed_rpm", "allow_over_rated_speed", "i_d_ref_A")
+_CURRENT_LOOP_KEYS = frozenset(f.name for f in fields(CurrentLoopConfig))
+
+
+def _split_changes(changes: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """(current-loop, servo, speed-controller) parts of a change set."""
+    cl = {k: v for k, v in changes.items() if k in _CURRENT_LOOP_KEYS}
+    sv = {k: v for k, v in changes.items() if k in _SERVO_KEYS}
+    sp = {k: v for k, v in changes.items() if k not in _CURRENT_LOOP_KEYS and k not in _SERVO_KEYS}
+    return cl, sv, sp
 
 
 class SpeedServo:
@@ -171,10 +180,7 @@ class SpeedServo:
         (``rated_speed_rpm``, ``allow_over_rated_speed``, ``i_d_ref_A``); everything else goes to
         the speed controller's ``reconfigure``. A change of ``current_limit_A`` also moves the
         speed controller's output limits (``u_min``/``u_max`` when it has them)."""
-        cl_names = {f.name for f in fields(CurrentLoopConfig)}
-        cl = {k: v for k, v in changes.items() if k in cl_names}
-        sv = {k: v for k, v in changes.items() if k in _SERVO_KEYS}
-        sp = {k: v for k, v in changes.items() if k not in cl_names and k not in _SERVO_KEYS}
+        cl, sv, sp = _split_changes(changes)
         new_cfg = self.config
         if cl:
             new_cfg = replace(new_cfg, current_loop=replace(new_cfg.current_loop, **cl))
@@ -198,10 +204,7 @@ class SpeedServo:
     def validate(self, **changes: Any) -> None:
         """Raise ``ValueError`` (naming the parameter and the allowed range) if ``changes`` would
         be rejected by :meth:`reconfigure`; change nothing (for parameter callbacks)."""
-        cl_names = {f.name for f in fields(CurrentLoopConfig)}
-        cl = {k: v for k, v in changes.items() if k in cl_names}
-        sv = {k: v for k, v in changes.items() if k in _SERVO_KEYS}
-        sp = {k: v for k, v in changes.items() if k not in cl_names and k not in _SERVO_KEYS}
+        cl, sv, sp = _split_changes(changes)
         new_cl = replace(self.config.current_loop, **cl) if cl else self.config.current_loop
         replace(self.config, current_loop=new_cl, **sv)
         if sp:
