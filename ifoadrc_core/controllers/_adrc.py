@@ -91,6 +91,10 @@ class _Realization:
         self.linear_ff = (Ac, Bc, Cc[:1], Dc[:1])
         self.K = self.A.shape[0]
         self.n_dr = cfg.n_derivatives + 1
+        # rows [z_1..z_{n+1}, q_hat, u0] of [C, D] with columns in the order of the kernels' record of
+        # the last sample, [x, u, r, y, dr] (see _kernels), so ``estimates`` is one product
+        D = self.D[1:]
+        self.est = np.ascontiguousarray(np.hstack([self.C[1:], D[:, 2:3], D[:, 0:2], D[:, 3:]]))
 
     def equilibrium(self, r: float, y: float, u: float) -> np.ndarray:
         """Least-squares (minimum-norm) x with x = A x + B [r, y, u, 0...]."""
@@ -201,11 +205,10 @@ class ADRCController:
     def estimates(self) -> dict[str, Any]:
         """Signals of the last sample: ``z`` (z_1..z_{n+1}), ``f_hat`` (= z_{n+1}), ``q_hat``
         (IFO; 0 otherwise), ``u0`` and ``u`` (applied)."""
-        x, u, r, y, drv = self._kernel.last()
-        out = self._real.C @ x + self._real.D @ np.concatenate([[r, y, u], drv])
-        n1 = self.config.eso.n + 1
-        z = out[1:1 + n1]
-        return {"z": z, "f_hat": float(z[-1]), "q_hat": float(out[1 + n1]), "u0": float(out[2 + n1]), "u": u}
+        v = self._kernel.record()  # [x, u, r, y, dr] of the last sample, no copy
+        out = self._real.est @ v
+        z = out[:-2]
+        return {"z": z, "f_hat": z.item(-1), "q_hat": out.item(-2), "u0": out.item(-1), "u": float(v[self._K])}
 
     def realization(self) -> SS:
         """``(A, B, C, D)`` of the update: inputs ``[r, y, u_applied, dr...]``, outputs

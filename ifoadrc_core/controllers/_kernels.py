@@ -170,6 +170,10 @@ class _NumpyKernel(_Base):
         b = self.bufs[self.i[0]]
         return b[:K].copy(), float(b[K]), float(b[K + 1]), float(b[K + 2]), b[K + 3:].copy()
 
+    def record(self) -> np.ndarray:
+        """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live buffer: read, do not keep)."""
+        return self.bufs[self.i[0]]
+
 
 class _PythonKernel(_Base):
     def __init__(self, *args) -> None:
@@ -251,6 +255,10 @@ class _PythonKernel(_Base):
     def last(self) -> tuple[np.ndarray, float, float, float, np.ndarray]:
         v, K = self.lastv, self.K
         return np.array(v[:K]), v[K], v[K + 1], v[K + 2], np.array(v[K + 3:])
+
+    def record(self) -> list[float]:
+        """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live list: read, do not keep)."""
+        return self.lastv
 
 
 def make_kernel(A: np.ndarray, B: np.ndarray, c: np.ndarray, d: np.ndarray, decay: float, lo: float,

@@ -1,26 +1,33 @@
-"""Argument validation shared by the discretization methods (one-line ``ValueError`` messages)."""
+"""Argument validation shared by the discretization methods and the core's configurations
+(``observers``, ``controllers``, ``plants``), with one-line ``ValueError`` messages."""
 from __future__ import annotations
 
 import math
 import numbers
+from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["check_r", "check_ts", "check_int", "check_positive", "check_band", "check_choice"]
+__all__ = ["check_real", "check_r", "check_ts", "check_int", "check_positive", "check_band", "check_choice"]
+
+
+def check_real(name: str, value: Any, rule: str, ok: Callable[[float], bool] | None = None) -> float:
+    """Return value as float if it is a finite real number (and ``ok(value)``), else raise
+    ``ValueError("<name>=<value> is out of range: <rule>")``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)) \
+            or (ok is not None and not ok(float(value))):
+        raise ValueError(f"{name}={value!r} is out of range: {rule}")
+    return float(value)
 
 
 def check_r(r: float) -> float:
     """Return r as float; refuse non-finite, non-real and zero orders."""
-    if isinstance(r, bool) or not isinstance(r, numbers.Real) or not math.isfinite(float(r)) or r == 0:
-        raise ValueError(f"r={r!r} is out of range: the fractional order must be a finite real number other than 0")
-    return float(r)
+    return check_real("r", r, "the fractional order must be a finite real number other than 0", lambda v: v != 0)
 
 
 def check_ts(ts_s: float) -> float:
     """Return the sampling period in s as float; refuse ts <= 0 and non-finite values."""
-    if isinstance(ts_s, bool) or not isinstance(ts_s, numbers.Real) or not math.isfinite(float(ts_s)) or ts_s <= 0:
-        raise ValueError(f"ts_s={ts_s!r} is out of range: the sampling period must be a finite number > 0 s")
-    return float(ts_s)
+    return check_real("ts_s", ts_s, "the sampling period must be a finite number > 0 s", lambda v: v > 0)
 
 
 def check_int(name: str, value: object, lo: int, hi: int, what: str) -> int:
@@ -35,13 +42,8 @@ def check_int(name: str, value: object, lo: int, hi: int, what: str) -> int:
 
 def check_positive(name: str, value: object, what: str, upper: float | None = None, unit: str = "") -> float:
     """Return value as float if finite and > 0 (and < upper if given), else raise naming ``name``."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(float(value)) and value > 0
-    if ok and upper is not None and not value < upper:
-        ok = False
-    if not ok:
-        bound = f"0 < {name} < {upper:.6g}{unit}" if upper is not None else f"a finite number > 0{unit}"
-        raise ValueError(f"{name}={value!r} is out of range: {what} must be {bound}")
-    return float(value)
+    bound = f"0 < {name} < {upper:.6g}{unit}" if upper is not None else f"a finite number > 0{unit}"
+    return check_real(name, value, f"{what} must be {bound}", lambda v: v > 0 and (upper is None or v < upper))
 
 
 def check_band(name: str, band: object) -> tuple[float, float]:

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..fractional import METHODS as FRACTIONAL_METHODS
 from ..fractional import ORDER_RANGE
+from ..fractional._checks import check_choice, check_real
 
 __all__ = ["ESOConfig", "KINDS", "REALIZATIONS", "binomial_gains", "check_real", "check_int"]
 
@@ -33,15 +34,6 @@ REALIZATIONS = ("faithful", "integral")
 def binomial_gains(n: int, omega_o_rad_s: float) -> tuple[float, ...]:
     """``(beta_1, ..., beta_{n+1})`` with ``beta_i = C(n+1, i) omega_o^i`` (all poles at omega_o)."""
     return tuple(math.comb(n + 1, i) * float(omega_o_rad_s) ** i for i in range(1, n + 2))
-
-
-def check_real(name: str, value: Any, rule: str, ok=None) -> float:
-    """Return value as float if it is a finite real number (and ``ok(value)``), else raise
-    ``ValueError("<name>=<value> is out of range: <rule>")``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(float(value)) \
-            or (ok is not None and not ok(float(value))):
-        raise ValueError(f"{name}={value!r} is out of range: {rule}")
-    return float(value)
 
 
 def check_int(name: str, value: Any, lo: int, rule: str, hi: int | None = None) -> int:
@@ -129,9 +121,7 @@ class ESOConfig:
                 raise ValueError(f"gains={self.gains!r} is out of range: the observer needs n+1 = {n + 1} gains")
             s(self, "gains", tuple(check_real(f"gains[{i}]", v, "observer gains must be finite numbers",
                                          lambda v: True) for i, v in enumerate(g_)))
-        if self.method not in FRACTIONAL_METHODS:
-            raise ValueError(f"method={self.method!r} is out of range: choose one of "
-                             f"{', '.join(repr(x) for x in FRACTIONAL_METHODS)}")
+        check_choice("method", self.method, FRACTIONAL_METHODS)
         if self.method != "gl":
             s(self, "order", check_int("order", self.order, ORDER_RANGE[0],
                                        f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}",

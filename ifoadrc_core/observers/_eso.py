@@ -215,14 +215,11 @@ class DiscreteESO:
 
 
 def ss_freqresp(ss: SS, w_rad_s: np.ndarray, ts_s: float) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` at ``z = exp(j w ts)``: array (outputs, inputs, N)."""
-    w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
-    A, B, C, D = ss
-    k = A.shape[0]
-    z = np.exp(1j * w * ts_s)
-    mats = z[:, None, None] * np.eye(k)[None] - A[None]
-    sol = np.linalg.solve(mats, np.broadcast_to(B, (w.size,) + B.shape))
-    return np.moveaxis(C[None] @ sol + D[None], 0, -1)
+    """``C (zI - A)^-1 B + D`` at ``z = exp(j w ts)``: array (outputs, inputs, N)
+    (``ifoadrc_core.analysis.ss_freqresp``, frequency axis last)."""
+    from ..analysis._lti import ss_freqresp as freqresp
+
+    return np.moveaxis(freqresp(ss, w_rad_s, ts_s), 0, -1)
 
 
 def make_observer(cfg: ESOConfig) -> DiscreteESO:
