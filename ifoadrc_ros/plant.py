@@ -122,6 +122,7 @@ class PlantNode(Node):
                                       initial_speed_rpm=float(v["initial_speed_rpm"]), integrator=v["integrator"])
         self._realtime = v["timing"] == "realtime"
         self._clock_every = self._clock_ticks()
+        self._end_tick, self._hold_tick = self._stop_ticks()
         self._codec = JointStateCodec(self.host.out_names, self.host.frame)
         self._cmd_codecs: dict[tuple[str, ...], JointStateCodec] = {}
         self._pending: dict[str, Any] = {}
@@ -192,6 +193,7 @@ class PlantNode(Node):
             if p.name in _CORE:
                 self._pending[_CORE[p.name]] = self._values[p.name]
         self._clock_every = self._clock_ticks()
+        self._end_tick, self._hold_tick = self._stop_ticks()
         if not self._waiting:
             self._apply_pending()
         if any(p.name == "paused" for p in params) and not self._values["paused"]:
@@ -200,6 +202,11 @@ class PlantNode(Node):
     def _clock_ticks(self) -> int:
         rate = self._values["clock_rate_hz"]
         return 0 if rate <= 0 else max(1, round(1.0 / (self._ts * rate)))
+
+    def _stop_ticks(self) -> tuple[int | None, int | None]:
+        """Ticks of ``duration_s`` and ``hold_at_s`` (None: off), once per parameter change, not per step."""
+        dur, hold = self._values["duration_s"], self._values["hold_at_s"]
+        return (round(dur / self._ts) if dur > 0 else None), (round(hold / self._ts) if hold >= 0 else None)
 
     def _apply_pending(self) -> None:
         if self._pending:
@@ -257,12 +264,10 @@ class PlantNode(Node):
             self._wall0 = time.perf_counter()
         self._apply_pending()
         k = self.host.tick
-        dur = self._values["duration_s"]
-        if dur > 0 and k >= round(dur / self._ts):
+        if self._end_tick is not None and k >= self._end_tick:
             self._finish()
             return
-        hold = self._values["hold_at_s"]
-        if hold >= 0 and k == round(hold / self._ts):
+        if k == self._hold_tick:
             self._hold()
             return
         if not self._values["paused"] and not self._realtime:
@@ -314,8 +319,7 @@ class PlantNode(Node):
                 if self._realtime and self._values["realtime.clock"] == "thread":
                     self._rt_thread = threading.Thread(target=self._realtime_loop, name="realtime", daemon=True)
                     self._rt_thread.start()
-                hold = self._values["hold_at_s"]
-                if hold >= 0 and round(hold / self._ts) == 0:
+                if self._hold_tick == 0:
                     self._hold()
                 elif not self._values["paused"] and not self._realtime:
                     self._publish_measurement()

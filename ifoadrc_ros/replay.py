@@ -38,6 +38,7 @@ from ifoadrc_core.bags import BagError, SignalRef, observer_replay, open_bag
 
 from ._bag_node import run_bag_node
 from .recorder import message_class
+from .topics import raw_publisher
 
 CLOCK_MODES = ("auto", "recorded", "generated", "none")
 
@@ -157,6 +158,7 @@ class Replay(Node):
         self._pubs = {t: self.create_publisher(message_class(self.bag.topics[t].msgtype), t,
                                                _qos(self.bag.topics[t], self.depth))
                       for t in topics}
+        self._sends = {t: raw_publisher(pub) for t, pub in self._pubs.items()}  # recorded CDR bytes as they are
         if generate:
             self._clock_pub = self.create_publisher(Clock, "/clock", 10)
 
@@ -164,7 +166,7 @@ class Replay(Node):
         first = self.bag.time_range_ns[0] + self.offset_ns
         for msg in self.bag.messages(self.topics):
             if msg.log_time_ns >= first:
-                yield msg.log_time_ns, (lambda pub=self._pubs[msg.topic], d=msg.data: pub.publish(d))
+                yield msg.log_time_ns, (lambda send=self._sends[msg.topic], d=msg.data: send(d))
 
     # -- observer mode -----------------------------------------------------------------------------
     def _eso_config(self, p) -> tuple[object, float]:

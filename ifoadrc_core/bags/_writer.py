@@ -1,8 +1,8 @@
 """rosbag2 bag directory writer: ``<dir>/metadata.yaml`` + ``<dir>/<name>_0.mcap``."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
 
@@ -16,8 +16,9 @@ from ._msgdefs import MessageDefinition, message_definition, normalize_msgtype
 RECORDING_METADATA = "ifoadrc.recording"
 
 
-@dataclass(frozen=True)
-class _Topic:
+class _Topic(NamedTuple):
+    """A written topic: the row :func:`bag_metadata_of` and :func:`finish_bag` take."""
+
     name: str
     msgtype: str
     channel_id: int
@@ -107,16 +108,12 @@ class BagWriter:
 
     def metadata(self) -> dict:
         """The ``metadata.yaml`` mapping for the messages written so far (closed chunks)."""
-        return bag_metadata_of(self._mcap, [(t.name, t.msgtype, t.channel_id, t.qos, t.type_hash)
-                                            for t in self._topics.values()],
-                               self.custom_data, self.ros_distro)
+        return bag_metadata_of(self._mcap, list(self._topics.values()), self.custom_data, self.ros_distro)
 
     def close(self) -> Path:
         """Finish the MCAP file (summary, footer) and write ``metadata.yaml``; returns the dir."""
         if not self._mcap.closed:
-            finish_bag(self._mcap, self.path, [(t.name, t.msgtype, t.channel_id, t.qos, t.type_hash)
-                                               for t in self._topics.values()],
-                       self.custom_data, self.ros_distro)
+            finish_bag(self._mcap, self.path, list(self._topics.values()), self.custom_data, self.ros_distro)
         return self.path
 
     def abort(self) -> None:
