@@ -96,6 +96,19 @@ def test_io_fo_command_has_no_q_hat(kind):
         plant.step(u)
 
 
+@pytest.mark.parametrize("kind", ["io", "fo", "ifo"])
+def test_signals_are_the_estimates_of_the_last_sample(kind):
+    """``signals()`` (what traces log) is (z1, f_hat, q_hat, u0) of ``estimates``, bit for bit."""
+    ctrl = ADRCController(paper_cfg(kind))
+    plant = LTIPlant.section5(TS)
+    for k in range(120):
+        u = ctrl.step(1.0 if k > 10 else 0.0, plant.output)
+        e = ctrl.estimates
+        assert ctrl.signals() == (float(e["z"][0]), e["f_hat"], e["q_hat"], e["u0"])
+        plant.step(u)
+    assert ctrl.signals()[0] != 0.0
+
+
 def test_linear_realization_equals_the_stepped_controller():
     ctrl = ADRCController(paper_cfg("ifo"))
     A, B, C, D = ctrl.linear_realization()

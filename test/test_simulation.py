@@ -259,3 +259,59 @@ def test_servo_validate_rejects_bad_changes_without_applying_them():
     servo.schedule(kp=500.0, bandwidth_rad_s=4000.0)
     servo.step(PMSM(M).measure(), 100.0)
     assert servo.speed_controller.config.kp == 500.0 and servo.config.current_loop.bandwidth_rad_s == 4000.0
+
+
+def _hand_loop(plant, servo, reference, ticks, log_every):
+    """The closed loop written out (no engine): rows of the measurement, command and logs."""
+    rows = []
+    for k in range(ticks):
+        m = plant.measure()
+        log = plant.log_row()
+        c = servo.step(m, reference)
+        if k % log_every == 0:
+            rows.append((k * plant.ts_s, m.speed_rpm, m.i_q_A, c.u_q_V) + log + servo.log_row())
+        plant.step(c)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("log_every", [1, 3, 700])
+def test_trace_across_chunks_equals_the_written_out_loop(monkeypatch, log_every):
+    from ifoadrc_core.simulation import _engine
+
+    monkeypatch.setattr(_engine, "CHUNK_TICKS", 64)  # many chunk boundaries in a short run
+    ticks = 1000
+    tr = simulate(PMSM(M), SpeedServo(servo_config(), PISpeed()), 700.0, ticks * 62.5e-6, log_every=log_every)
+    ref = _hand_loop(PMSM(M), SpeedServo(servo_config(), PISpeed()), 700.0, ticks, log_every)
+    cols = ["t_s", "speed_rpm", "i_q_A", "cmd_u_q_V"] + list(PMSM.LOG_FIELDS) + list(SpeedServo.LOG_FIELDS)
+    got = np.column_stack([tr[c] for c in cols])
+    assert got.shape == ref.shape == (len(range(0, ticks, log_every)), len(cols))
+    assert np.array_equal(got, ref, equal_nan=True)
+
+
+class LateServo:
+    """Gates off (command None) for the first ticks, then a current command, once a voltage."""
+
+    def __init__(self, start):
+        self.start, self.k = start, 0
+
+    def step(self, m, r):
+        self.k += 1
+        if self.k <= self.start:
+            return None
+        if self.k == self.start + 5:
+            from ifoadrc_core.plants import VoltageCommand
+
+            return VoltageCommand(0.0, 0.0)
+        return CurrentCommand(0.0, 0.5)
+
+
+def test_command_columns_start_with_nan_while_there_is_no_command(monkeypatch):
+    from ifoadrc_core.simulation import _engine
+
+    monkeypatch.setattr(_engine, "CHUNK_TICKS", 50)
+    tr = simulate(PMSM(M), LateServo(start=120), 0.0, 200 * 62.5e-6)  # no command in chunks 0-1
+    assert len(tr.cmd_i_q_A) == 200 and "cmd_u_q_V" not in tr.columns  # the first command decides the type
+    # the column order of a single chunk: reference, measurement, command, plant log
+    assert tr.columns.index("i_q_A") < tr.columns.index("cmd_i_q_A") < tr.columns.index("speed_true_rpm")
+    assert np.all(np.isnan(tr.cmd_i_q_A[:120])) and np.isnan(tr.cmd_i_q_A[124])  # None, then the other type
+    assert np.all(tr.cmd_i_q_A[120:124] == 0.5) and np.all(tr.cmd_i_q_A[125:] == 0.5)

@@ -210,6 +210,12 @@ class ADRCController:
         z = out[:-2]
         return {"z": z, "f_hat": z.item(-1), "q_hat": out.item(-2), "u0": out.item(-1), "u": float(v[self._K])}
 
+    def signals(self) -> tuple[float, float, float, float]:
+        """``(z_1, f_hat, q_hat, u0)`` of the last sample, the values of :attr:`estimates` (same
+        product) without building the dict and arrays: what a trace logs every sample."""
+        out = self._real.est.dot(np.asarray(self._kernel.record(), dtype=float)).tolist()
+        return out[0], out[-3], out[-2], out[-1]
+
     def realization(self) -> SS:
         """``(A, B, C, D)`` of the update: inputs ``[r, y, u_applied, dr...]``, outputs
         ``[u_cmd, z_1..z_{n+1}, q_hat, u0]`` (u_cmd row evaluated with the given u)."""

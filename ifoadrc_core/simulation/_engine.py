@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import gc
 import math
+import struct
 from dataclasses import dataclass, fields, is_dataclass
+from itertools import starmap
 from operator import attrgetter
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -86,33 +88,91 @@ class Trace:
 
 
 def _to_columns(rows: list[tuple], names: Sequence[str], prefix: str = "") -> dict[str, np.ndarray]:
-    """Transpose a list of equal-length tuples into named float arrays (C-level zip, no per-row
-    numpy conversion)."""
+    """Transpose a list of equal-length tuples into named float arrays.
+
+    The rows are packed as C doubles in one pass (``struct``, no per-value numpy conversion);
+    rows of another length or with values that are not real numbers take the element-wise
+    path (``None`` becomes NaN there)."""
     if not rows:
         return {}
-    cols = list(zip(*rows))
-    return {prefix + name: np.array(col, dtype=float) for name, col in zip(names, cols)}
+    width = len(names)
+    try:
+        packed = b"".join(starmap(struct.Struct(f"{width}d").pack, rows))
+    except (struct.error, TypeError):
+        cols = list(zip(*rows))
+        return {prefix + name: np.array(col, dtype=float) for name, col in zip(names, cols)}
+    table = np.frombuffer(packed, dtype=float).reshape(len(rows), width).T.copy()
+    return {prefix + name: table[i] for i, name in enumerate(names)}
 
 
-def _columns_of(obj_list: list[Any], prefix: str) -> dict[str, np.ndarray]:
-    sample = next((o for o in obj_list if o is not None), None)
-    if sample is None or not is_dataclass(sample):
-        return {}
-    names = [f.name for f in fields(sample) if f.name != "t_s"]
-    cls = type(sample)
+def _columns_of(records: list[Any], prefix: str, cls: type) -> dict[str, np.ndarray]:
+    """Columns of per-tick dataclass records of type ``cls``, ``t_s`` left out; a record of
+    another type (or ``None``) gives a row of NaN."""
+    names = [f.name for f in fields(cls) if f.name != "t_s"]
     nan_row = (math.nan,) * len(names)
     if len(names) == 1:
         get1 = attrgetter(names[0])
-        rows = [(get1(o),) if type(o) is cls else nan_row for o in obj_list]
+        rows = [(get1(o),) if type(o) is cls else nan_row for o in records]
     else:
         try:  # one type throughout (the common case): each column straight from the objects
-            n = len(obj_list)
-            return {prefix + name: np.fromiter(map(attrgetter(name), obj_list), dtype=float, count=n)
+            n = len(records)
+            return {prefix + name: np.fromiter(map(attrgetter(name), records), dtype=float, count=n)
                     for name in names}
         except (AttributeError, TypeError, ValueError):  # missing objects, or values fromiter rejects
             get = attrgetter(*names)
-            rows = [get(o) if type(o) is cls else nan_row for o in obj_list]
+            rows = [get(o) if type(o) is cls else nan_row for o in records]
     return _to_columns(rows, names, prefix)
+
+
+class _Columns:
+    """Trace columns gathered chunk by chunk, so that the per-tick objects of a chunk are packed
+    into arrays and freed after it (a 1 s PMSM run would otherwise keep ~10 MB of small objects
+    alive, which costs more than the packing)."""
+
+    def __init__(self) -> None:
+        self.parts: dict[str, list[tuple[int, np.ndarray]]] = {}
+        self.rank: dict[str, tuple[int, int]] = {}  # (group, first seen): the column order
+        self.sizes: list[int] = []
+        self.record_type: dict[str, type | None] = {}
+
+    def chunk(self, refs: list[float], records: Iterable[tuple[str, list[Any]]],
+              rows: Iterable[tuple[Sequence[str] | None, list[tuple]]]) -> None:
+        """Add one chunk: the references, the measurement/command records (prefix, objects) and
+        the log rows (names, tuples)."""
+        i = len(self.sizes)
+        self.sizes.append(len(refs))
+        groups = [{"reference": np.array(refs, dtype=float)}]
+        for prefix, objs in records:
+            cls = self.record_type.get(prefix)
+            if prefix not in self.record_type:  # the first record decides, as for a single chunk
+                sample = next((o for o in objs if o is not None), None)
+                if sample is not None:
+                    cls = self.record_type[prefix] = type(sample) if is_dataclass(sample) else None
+            groups.append(_columns_of(objs, prefix, cls) if cls is not None else {})
+        for names, chunk_rows in rows:
+            groups.append(_to_columns(chunk_rows, names) if chunk_rows and names else {})
+        for g, cols in enumerate(groups):
+            for name, values in cols.items():
+                self.rank.setdefault(name, (g, len(self.rank)))
+                self.parts.setdefault(name, []).append((i, values))
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """name -> array over all chunks (NaN for chunks before a column's first record)."""
+        out: dict[str, np.ndarray] = {}
+        for name in sorted(self.parts, key=self.rank.__getitem__):
+            parts = self.parts[name]
+            if len(parts) == 1 and len(self.sizes) == 1:
+                out[name] = parts[0][1]
+                continue
+            have = dict(parts)
+            out[name] = np.concatenate([have[i] if i in have else np.full(size, math.nan)
+                                        for i, size in enumerate(self.sizes)])
+        return out
+
+
+#: ticks per chunk of :class:`_Columns` (a few thousand: small enough for the cache, large
+#: enough that packing a chunk costs little per tick)
+CHUNK_TICKS = 2048
 
 
 def simulate(
@@ -160,14 +220,8 @@ def simulate(
     measure, pstep, cstep = plant.measure, plant.step, controller.step
     plog = getattr(plant, "log_row", None)
     clog = getattr(controller, "log_row", None)
-    ms: list[Any] = []
-    cs: list[Any] = []
-    prow: list[tuple] = []
-    crow: list[tuple] = []
-    refs: list[float] = []
-    ts_list: list[float] = []
-    m_app, c_app, r_app, t_app = ms.append, cs.append, refs.append, ts_list.append
-    pr_app, cr_app = prow.append, crow.append
+    row_names = (getattr(plant, "LOG_FIELDS", None), getattr(controller, "LOG_FIELDS", None))
+    log = _Columns()
 
     def apply(k: int) -> None:
         for ch in sched[k]:
@@ -179,42 +233,47 @@ def simulate(
                 controller.reconfigure(**ch.changes)
 
     next_change = change_ticks.pop(0) if change_ticks else -1
-    # the trace keeps several new objects per tick alive, which the cyclic garbage collector
+    # a chunk keeps several new objects per tick alive, which the cyclic garbage collector
     # would rescan over and over; nothing here creates reference cycles
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        for k in range(n):
-            if k == next_change:
-                apply(k)
-                next_change = change_ticks.pop(0) if change_ticks else -1
-            t = (k0 + k) * ts
-            m = measure()
-            r = ref(t)
-            if k % log_every == 0:
-                if plog is not None:
-                    pr_app(plog())
-                c = cstep(m, r)
-                if clog is not None:
-                    cr_app(clog())
-                m_app(m)
-                c_app(c)
-                r_app(r)
-                t_app(t)
-            else:
-                c = cstep(m, r)
-            pstep(c)
+        chunk = max(CHUNK_TICKS, log_every)
+        for start in range(0, n, chunk):
+            ms: list[Any] = []
+            cs: list[Any] = []
+            prow: list[tuple] = []
+            crow: list[tuple] = []
+            refs: list[float] = []
+            m_app, c_app, r_app = ms.append, cs.append, refs.append
+            pr_app, cr_app = prow.append, crow.append
+            for k in range(start, min(n, start + chunk)):
+                if k == next_change:
+                    apply(k)
+                    next_change = change_ticks.pop(0) if change_ticks else -1
+                t = (k0 + k) * ts
+                m = measure()
+                r = ref(t)
+                if k % log_every == 0:
+                    if plog is not None:
+                        pr_app(plog())
+                    c = cstep(m, r)
+                    if clog is not None:
+                        cr_app(clog())
+                    m_app(m)
+                    c_app(c)
+                    r_app(r)
+                else:
+                    c = cstep(m, r)
+                pstep(c)
+            log.chunk(refs, (("", ms), ("cmd_", cs)), zip(row_names, (prow, crow)))
     finally:
         if gc_was_enabled:
             gc.enable()
 
-    data: dict[str, np.ndarray] = {"reference": np.array(refs, dtype=float)}
-    data.update(_columns_of(ms, ""))
-    data.update(_columns_of(cs, "cmd_"))
-    for rows, owner in ((prow, plant), (crow, controller)):
-        names = getattr(owner, "LOG_FIELDS", None)
-        if rows and names:
-            data.update(_to_columns(rows, names))
+    data = log.columns()
     info = {"ts_s": ts, "ticks": n, "log_every": log_every}
     info.update(meta or {})
-    return Trace(np.array(ts_list, dtype=float), data, info)
+    # the same product as t above: (k0 + k) * ts, k0 + k exact as a double
+    t_s = (k0 + np.arange(0, n, log_every, dtype=np.int64)) * ts
+    return Trace(t_s, data, info)

@@ -152,5 +152,4 @@ class ADRCServo:
     def log_row(self) -> tuple[float, ...]:
         if not self.log_estimates:
             return (self._u, math.nan, math.nan, math.nan, math.nan)
-        e = self.controller.estimates
-        return (self._u, float(e["z"][0]), e["f_hat"], e["q_hat"], e["u0"])
+        return (self._u,) + self.controller.signals()

@@ -143,10 +143,10 @@ class SpeedServo:
         self.config = config
         self.current_controller = CurrentController(config.current_loop)
         self._pending: dict[str, Any] = {}
-        #: read the observer estimates at every speed sample for :meth:`log_row` (the ADRC's
-        #: ``estimates`` evaluates the observer outputs: several µs per speed sample)
-        est = getattr(speed_controller, "estimates", None) if log_estimates else None
-        self.log_estimates = isinstance(est, dict) and {"z", "f_hat", "q_hat", "u0"} <= set(est)
+        #: read the observer signals at every speed sample for :meth:`log_row` (the ADRC's
+        #: ``signals()``: about 1.5 µs per speed sample; controllers without it log NaN)
+        self._signals = getattr(speed_controller, "signals", None) if log_estimates else None
+        self.log_estimates = callable(self._signals)
         self._build()
         self.reset()
 
@@ -156,7 +156,9 @@ class SpeedServo:
         self._k1 = c.scaling.k1
         self._iq_scale = c.iq_scale_A
         self._rated = c.rated_speed_rpm
-        self._allow = c.allow_over_rated_speed
+        # the reference check of every tick: two comparisons (infinite bounds when allowed)
+        self._ref_max = math.inf if c.allow_over_rated_speed else c.rated_speed_rpm
+        self._ref_min = -self._ref_max
         self._ideal = c.ideal_current_loop
         self._id_ref = c.i_d_ref_A
         self._we_per_rpm = c.current_loop.pole_pairs / RPM_PER_RAD_S
@@ -168,9 +170,6 @@ class SpeedServo:
         self.current_controller.reset()
         self._k = 0
         self._iq_ref = 0.0
-        self._r_pu = 0.0
-        self._y_pu = 0.0
-        self._u = 0.0
         self._est = self._NO_EST
         self._row = (0.0, 0.0, 0.0, 0.0) + self._NO_EST
 
@@ -227,21 +226,20 @@ class SpeedServo:
         if self._pending:
             pending, self._pending = self._pending, {}
             self.reconfigure(**pending)
-        if not self._allow and (speed_ref_rpm > self._rated or speed_ref_rpm < -self._rated):
+        if speed_ref_rpm > self._ref_max or speed_ref_rpm < self._ref_min:
             raise ValueError(f"speed_ref_rpm={speed_ref_rpm!r} is out of range: |speed_ref_rpm| must be <= "
                              f"the rated speed {self._rated!r} r/min unless allow_over_rated_speed=True")
-        if self._k % self._div == 0:
+        k = self._k
+        if k % self._div == 0:
             k1 = self._k1
             r = k1 * speed_ref_rpm
             y = k1 * m.speed_rpm
             u = self.speed_controller.step(r, y)
-            self._r_pu, self._y_pu, self._u = r, y, u
             self._iq_ref = u * self._iq_scale
             if self.log_estimates:
-                e = self.speed_controller.estimates
-                self._est = (float(e["z"][0]), e["f_hat"], e["q_hat"], e["u0"])
+                self._est = self._signals()
             self._row = (self._iq_ref, r, y, u) + self._est  # changes only at speed samples
-        self._k += 1
+        self._k = k + 1
         if self._ideal:
             return CurrentCommand(self._id_ref, self._iq_ref)
         ud, uq = self._cl_step(self._id_ref, self._iq_ref, m.i_d_A, m.i_q_A, self._we_per_rpm * m.speed_raw_rpm)
@@ -270,8 +268,8 @@ class SpeedServo:
         return {
             "tick": self._k,
             "speed_loop_samples": (self._k + self._div - 1) // self._div,
-            "speed_ref_pu": self._r_pu,
-            "speed_fb_pu": self._y_pu,
+            "speed_ref_pu": self._row[1],
+            "speed_fb_pu": self._row[2],
             "i_q_ref_A": self._iq_ref,
             "u_d_V": cc.u_d_V,
             "u_q_V": cc.u_q_V,
