@@ -205,16 +205,21 @@ class ADRCController:
     def estimates(self) -> dict[str, Any]:
         """Signals of the last sample: ``z`` (z_1..z_{n+1}), ``f_hat`` (= z_{n+1}), ``q_hat``
         (IFO; 0 otherwise), ``u0`` and ``u`` (applied)."""
-        v = self._kernel.record()  # [x, u, r, y, dr] of the last sample, no copy
-        out = self._real.est @ v
+        out = self._observer_outputs()
         z = out[:-2]
-        return {"z": z, "f_hat": z.item(-1), "q_hat": out.item(-2), "u0": out.item(-1), "u": float(v[self._K])}
+        return {"z": z, "f_hat": z.item(-1), "q_hat": out.item(-2), "u0": out.item(-1),
+                "u": float(self._kernel.record()[self._K])}
 
     def signals(self) -> tuple[float, float, float, float]:
-        """``(z_1, f_hat, q_hat, u0)`` of the last sample, the values of :attr:`estimates` (same
-        product) without building the dict and arrays: what a trace logs every sample."""
-        out = self._real.est.dot(np.asarray(self._kernel.record(), dtype=float)).tolist()
+        """``(z_1, f_hat, q_hat, u0)`` of :attr:`estimates` without building the dict and arrays:
+        what a trace logs every sample."""
+        out = self._observer_outputs().tolist()
         return out[0], out[-3], out[-2], out[-1]
+
+    def _observer_outputs(self) -> np.ndarray:
+        """``[z_1..z_{n+1}, q_hat, u0]`` of the last sample: one product over the kernel's record
+        ``[x, u, r, y, dr]`` (read in place, no copy)."""
+        return self._real.est.dot(np.asarray(self._kernel.record(), dtype=float))
 
     def realization(self) -> SS:
         """``(A, B, C, D)`` of the update: inputs ``[r, y, u_applied, dr...]``, outputs
