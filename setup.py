@@ -1,13 +1,18 @@
 """ament_python package `ifoadrc_ros` (holds the Python packages ifoadrc_core and ifoadrc_ros).
 
-Two ways to install the same package:
+Three ways to install the same package:
 
+* ``pip install .``: the numeric core and the offline commands (``ifoadrc accuracy``, ``study``,
+  ``score``, ``bag``), no ROS.
+* ``pip install ".[ros]"``: also the ROS 2 Kilted wheels from PyPI, so the nodes run without a
+  ROS install; small launchers are installed as data into ``lib/ifoadrc_ros`` next to the ament
+  index marker, so ``ros2 run ifoadrc_ros plant`` works from the pip prefix too.
 * ``colcon build`` in a ROS 2 workspace with a sourced ROS (``ROS_DISTRO`` is set): the ROS
-  Python packages come from that ROS install, console scripts go to ``lib/ifoadrc_ros``
+  Python packages come from that ROS install; console scripts go to ``lib/ifoadrc_ros``
   (setup.cfg) where ``ros2 run`` finds them.
-* ``pip install .`` anywhere else: the ROS 2 Kilted wheels from PyPI are installed as pinned
-  dependencies, and small launchers are installed as data into ``lib/ifoadrc_ros`` next to the
-  ament index marker, so ``ros2 run ifoadrc_ros plant`` works from the pip prefix too.
+
+Versions are pinned in ``constraints.txt`` only (``pip install -c constraints.txt``, as
+``tools/run.sh`` does); this file names the dependencies.
 """
 import os
 from glob import glob
@@ -18,33 +23,34 @@ from setuptools.dist import Distribution
 PACKAGE = "ifoadrc_ros"
 SYSTEM_ROS = bool(os.environ.get("ROS_DISTRO"))
 
-# Scientific stack (pinned: the versions the test suite and the README figures were made with).
+# Numerics (numpy, scipy), configuration files (PyYAML), bags without ROS (rosbags, mcap,
+# zstandard, lz4: ifoadrc_core.bags) and the studies' figures (matplotlib: ifoadrc_core.studies).
 CORE_REQUIRES = [
-    "numpy==2.4.6",
-    "scipy==1.17.1",
-    "matplotlib==3.11.2",
-    "PyYAML==6.0.4",
-    "rosbags==0.11.9",
-    "mcap==1.6.0",
-    "mcap-ros2-support==0.6.0",
-    "zstandard==0.26.0",
-    "lz4==4.4.5",
+    "numpy>=2.0",
+    "scipy>=1.13",
+    "matplotlib>=3.8",
+    "PyYAML>=6.0",
+    "rosbags>=0.10",
+    "mcap>=1.2",
+    "mcap-ros2-support>=0.5",
+    "zstandard>=0.22",
+    "lz4>=4.0",
 ]
-# ROS 2 Kilted wheels from PyPI (only when no system ROS provides them).
+# The `ros` extra: ROS 2 Kilted wheels from PyPI, for a machine without a ROS install.
 ROS_WHEELS = [
-    "ros-rclpy==9.1.2",
-    "ros-std-msgs==5.5.1",
-    "ros-sensor-msgs==5.5.1",
-    "ros-rosgraph-msgs==2.3.0",
-    "ros-rcl-interfaces==2.3.0",
-    "ros-builtin-interfaces==2.3.0",
-    "ros-diagnostic-msgs==5.5.1",
-    "ros-rmw-fastrtps-cpp==9.3.3",
-    "ros-ament-index-python==1.11.0",
+    "ros-rclpy",
+    "ros-std-msgs",
+    "ros-sensor-msgs",
+    "ros-rosgraph-msgs",
+    "ros-rcl-interfaces",
+    "ros-builtin-interfaces",
+    "ros-diagnostic-msgs",
+    "ros-rmw-fastrtps-cpp",
+    "ros-ament-index-python",
 ]
-TEST_REQUIRES = ["pytest==9.2.0", "pytest-timeout==2.4.0"]
+TEST_REQUIRES = ["pytest", "pytest-timeout"]
 # Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against.
-BENCH_REQUIRES = ["gym-electric-motor==3.0.3", "gymnasium==1.4.0"]
+BENCH_REQUIRES = ["gym-electric-motor", "gymnasium"]
 
 # Executables that `ros2 run ifoadrc_ros EXE` starts: name -> module with main().
 # pip installs tools/ros2run/EXE (a launcher running `python -m MODULE`) as lib/ifoadrc_ros/EXE;
@@ -66,11 +72,9 @@ data_files = [
 if SYSTEM_ROS:
     # colcon: setup.cfg sends console scripts to lib/ifoadrc_ros.
     console_scripts += [f"{exe} = {mod}:main" for exe, mod in NODE_EXECUTABLES.items()]
-    install_requires = CORE_REQUIRES
 else:
     # pip: console scripts go to bin/, so ros2-run launchers are installed as data.
     data_files.append(("lib/" + PACKAGE, [f"tools/ros2run/{exe}" for exe in NODE_EXECUTABLES]))
-    install_requires = CORE_REQUIRES + ROS_WHEELS
 
 
 class _Distribution(Distribution):
@@ -93,8 +97,8 @@ setup(
     version="0.1.0",
     packages=find_packages(include=["ifoadrc_core", "ifoadrc_core.*", "ifoadrc_ros", "ifoadrc_ros.*"]),
     data_files=data_files,
-    install_requires=install_requires,
-    extras_require={"test": TEST_REQUIRES, "bench": BENCH_REQUIRES},
+    install_requires=CORE_REQUIRES,
+    extras_require={"ros": ROS_WHEELS, "test": TEST_REQUIRES, "bench": BENCH_REQUIRES},
     python_requires=">=3.10",
     zip_safe=True,
     maintainer="ifoadrc developers",

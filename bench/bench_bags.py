@@ -1,4 +1,4 @@
-"""Benchmark of the bag layer (issue 6, item 8): writer cost, recorder sustained rate with zero
+"""Benchmark of the bag layer: writer cost, recorder sustained rate with zero
 drops, and reading throughput on a bag of >= 10^6 messages.
 
 Run: ``.venv/bin/python bench/bench_bags.py`` (about 3 min; ``--quick`` about 30 s). Prints

@@ -1,4 +1,4 @@
-"""Benchmark of the ADRC controllers (issue 3, item 8): median microseconds per controller step for
+"""Benchmark of the ADRC controllers: median microseconds per controller step for
 IO-, FO- and IFO-ADRC (Section V configuration, IRID order 7, 8 kHz) and scenario-steps per second
 of a batch of 1000 scenarios with different gains, each against naive baselines timed in the same
 run. Prints a Markdown table.
@@ -6,7 +6,7 @@ run. Prints a Markdown table.
     .venv/bin/python bench/bench_controllers.py            # full (about a minute)
     .venv/bin/python bench/bench_controllers.py --quick    # smaller repeats
 
-Targets (issue 3): IFO-ADRC step <= 5 us median; batch >= 3e6 scenario-steps/s.
+Targets: IFO-ADRC step <= 5 us median; batch >= 3e6 scenario-steps/s.
 """
 from __future__ import annotations
 

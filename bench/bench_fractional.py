@@ -1,4 +1,4 @@
-"""Benchmark of the s^r filters (issue 2, item 7): per-sample ``step`` and block ``filter``.
+"""Benchmark of the s^r filters: per-sample ``step`` and block ``filter``.
 
 Run: ``.venv/bin/python bench/bench_fractional.py`` (about 20 s). Prints a Markdown table:
 
@@ -9,8 +9,7 @@ Run: ``.venv/bin/python bench/bench_fractional.py`` (about 20 s). Prints a Markd
   sample with ``zi`` (``lfilter`` per sample for the GL FIR), and the speed-up ratio;
 * ``filter`` throughput in samples/s on 10^5 samples (median of 5).
 
-The target of issue 2 is an order-7 ``step`` <= 2 us median on this machine; it is printed here,
-never asserted in tests.
+The target is an order-7 ``step`` <= 2 us median; it is printed here, never asserted in tests.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Benchmark of the ROS stack (issue 5, item 7): lockstep steps/s with plant and controller in
+"""Benchmark of the ROS stack: lockstep steps/s with plant and controller in
 separate processes and composed in one process (EventsExecutor and SingleThreadedExecutor),
 realtime achieved rate and period jitter, resident memory per node; the in-process engine's
 steps/s of the same closed loop is the same-run baseline.
@@ -6,7 +6,7 @@ steps/s of the same closed loop is the same-run baseline.
     .venv/bin/python bench/bench_ros.py            # full (about 2 minutes)
     .venv/bin/python bench/bench_ros.py --quick    # shorter runs
 
-Targets (issue 5): lockstep >= 2,500 steps/s cross-process, >= 8,000 steps/s composed; realtime:
+Targets: lockstep >= 2,500 steps/s cross-process, >= 8,000 steps/s composed; realtime:
 the highest rate whose p99 period jitter is below 10 % of the period. Figures are printed, never
 asserted (a 2-core box shared with other work is noisy: compare within one run).
 """

@@ -1,4 +1,4 @@
-"""Benchmark of offline scoring (issue 6, item 8): messages/s of ``ifoadrc score`` on a bag of
+"""Benchmark of offline scoring: messages/s of ``ifoadrc score`` on a bag of
 >= 10^6 messages.
 
 Run: ``.venv/bin/python bench/bench_scoring.py`` (about 1 min; ``--quick``: 2*10^5 messages).

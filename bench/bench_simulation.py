@@ -1,4 +1,4 @@
-"""Benchmark of the PMSM closed-loop engine (issue 4 item 9). Prints figures, asserts nothing.
+"""Benchmark of the PMSM closed-loop engine. Prints figures, asserts nothing.
 
     .venv/bin/python bench/bench_simulation.py [--quick] [--repeat N]
 

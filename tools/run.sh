@@ -29,7 +29,7 @@ want="$( { ls tools/ros2run config launch resource 2>/dev/null || true; cat setu
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing ifoadrc and pinned dependencies into $venv ..." >&2
   "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools==84.2.1" >&2
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[test]" >&2
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[ros,test]" >&2
   echo "$want" > "$stamp"
 fi
 export PATH="$PWD/$venv/bin:$PATH"
@@ -42,7 +42,7 @@ case "$job" in
   bench)
     if [ ! -f "$venv/.ifoadrc-bench-installed" ] || [ "$(cat "$venv/.ifoadrc-bench-installed")" != "$want" ]; then
       echo "[setup] installing the benchmark-only extra (gym-electric-motor) ..." >&2
-      "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[test,bench]" >&2
+      "$venv/bin/python" -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[ros,test,bench]" >&2
       echo "$want" > "$venv/.ifoadrc-bench-installed"
     fi
     for b in bench/bench_*.py; do echo "== $b"; "$venv/bin/python" "$b" "$@"; done ;;
