@@ -17,7 +17,8 @@ PREFIX = Path(sys.prefix)
 REINSTALL = "stale or missing install: run `bash tools/run.sh test` (reinstalls when a data file changed)"
 
 
-def _node_executables(env_extra: dict[str, str], tmp_path: Path) -> tuple[dict, list[str]]:
+def _node_executables(env_extra: dict[str, str], tmp_path: Path) -> tuple[dict, dict[str, list[str]]]:
+    """Console scripts and requirements per extra ("" = install_requires) of an egg_info build."""
     env = {k: v for k, v in os.environ.items() if k != "ROS_DISTRO"} | env_extra
     tmp_path.mkdir(parents=True)
     subprocess.run([sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(tmp_path)], cwd=ROOT, env=env,
@@ -30,7 +31,15 @@ def _node_executables(env_extra: dict[str, str], tmp_path: Path) -> tuple[dict, 
         elif "=" in line and section == "console_scripts":
             name, target = (x.strip() for x in line.split("=", 1))
             scripts[name] = target
-    return scripts, (info / "requires.txt").read_text().split()
+    requires: dict[str, list[str]] = {"": []}
+    section = ""
+    for line in (info / "requires.txt").read_text().splitlines():
+        if line.startswith("["):
+            section = line.strip("[]")
+            requires[section] = []
+        elif line.strip():
+            requires[section].append(line.strip())
+    return scripts, requires
 
 
 def _setup_table() -> dict[str, str]:
@@ -78,17 +87,25 @@ def test_ros2_run_resolution_runs_the_node(exe, monkeypatch):
 
 def test_colcon_mode_metadata(tmp_path):
     """With a sourced ROS (ROS_DISTRO set) the node executables are console scripts (setup.cfg
-    sends them to lib/ifoadrc_ros) and the PyPI ROS wheels are not required."""
+    sends them to lib/ifoadrc_ros). The PyPI ROS wheels are only in the ``ros`` extra, the same
+    with and without ROS_DISTRO, and no requirement is pinned (pins live in constraints.txt)."""
     scripts, requires = _node_executables({"ROS_DISTRO": "kilted"}, tmp_path / "ros")
     for exe, module in _setup_table().items():
         assert scripts[exe] == f"{module}:main"
     assert scripts["ifoadrc"] == "ifoadrc_ros.cli:main"
-    assert not any(r.startswith("ros-") for r in requires)
     cfg = (ROOT / "setup.cfg").read_text()
     assert "install_scripts=$base/lib/ifoadrc_ros" in cfg and "script_dir=$base/lib/ifoadrc_ros" in cfg
-    scripts, requires = _node_executables({}, tmp_path / "pip")
-    assert set(scripts) == {"ifoadrc"}
-    assert any(r.startswith("ros-rclpy") for r in requires)
+    pip_scripts, pip_requires = _node_executables({}, tmp_path / "pip")
+    assert set(pip_scripts) == {"ifoadrc"}
+    assert requires == pip_requires
+    assert not any(r.startswith("ros-") for r in requires[""]) and "numpy" in " ".join(requires[""])
+    assert any(r.startswith("ros-rclpy") for r in requires["ros"])
+    assert not any("==" in r for rs in requires.values() for r in rs)
+    pinned = {line.split("==")[0].lower() for line in (ROOT / "constraints.txt").read_text().splitlines()
+              if "==" in line and not line.startswith("#")}
+    for r in (r for rs in requires.values() for r in rs):
+        name = r.split(">=")[0].split("<")[0].strip().lower()
+        assert name in pinned or name.replace("-", "_") in pinned, f"{name} has no pin in constraints.txt"
 
 
 def test_launch_file_names_real_executables_and_config():
