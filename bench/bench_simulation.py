@@ -112,7 +112,7 @@ def gem_row(duration_s: float, ref_rpm: float = 1000.0) -> dict:
 def ours_cascade_row(duration_s: float, ref_rpm: float = 1000.0) -> dict:
     """Wall time of the same cascade on ifoadrc's PMSM."""
     sys.path.insert(0, str(ROOT))
-    from ifoadrc_core.motors import MOTOR_60ST_M00630C
+    from ifoadrc_core.plants import MOTOR_60ST_M00630C
     from ifoadrc_core.plants import PMSM, SensorParams, VoltageCommand
 
     plant = PMSM(MOTOR_60ST_M00630C, SensorParams(speed_filter_tc_s=0.0))
@@ -186,7 +186,7 @@ def parts(repeat: int) -> None:
 
 def batch(repeat: int, count: int, duration_s: float) -> None:
     sys.path.insert(0, str(ROOT))
-    from ifoadrc_core.motors import MOTOR_60ST_M00630C
+    from ifoadrc_core.plants import MOTOR_60ST_M00630C
     from ifoadrc_core.simulation import run_batch, section6_scenario
 
     scs = [section6_scenario(("io", "fo", "ifo")[i % 3], gain_scale=(0.6, 1.0, 1.4)[(i // 3) % 3],

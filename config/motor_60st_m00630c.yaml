@@ -1,7 +1,7 @@
 # Default motor of the Section VI study: 60ST-M00630C class (the paper's table_3 is an image that
 # is not available). Phase values, SI units, amplitude-invariant dq frame. Load with
-# ifoadrc_core.motors.load_motor_yaml(path); fields not given keep the defaults.
-# Sources (see ifoadrc_core/motors.py, MOTOR_SOURCES):
+# ifoadrc_core.plants.load_motor_yaml(path); fields not given keep the defaults.
+# Sources (see ifoadrc_core/plants/_motors.py, MOTOR_SOURCES):
 #   catalog class 60ST-M00630 (220 V, 200 W, 3000 r/min, 0.637 N*m, 1.5 A rms, 4 pole pairs,
 #   11.6 ohm, 22 mH): rs_ohm, ld_H, lq_H, pole_pairs, rated_*; psi_f_Wb from rated torque / current.
 #   eq_45 (G = 2380.9/(s^2 + 138.1 s + 3819.7)): C_m/J = 2991.93 1/(A s^2) and B/J = 38.18 1/s

@@ -142,7 +142,7 @@ def by_name(specs: Iterable[Spec]) -> Mapping[str, Spec]:
     return {s.name: s for s in specs}
 
 
-#: read-only string parameter of both nodes: a motor YAML (``ifoadrc_core.motors.load_motor_yaml``
+#: read-only string parameter of both nodes: a motor YAML (``ifoadrc_core.plants.load_motor_yaml``
 #: format, e.g. config/motor_60st_m00630c.yaml) that gives the defaults of the ``motor.*`` parameters
 MOTOR_FILE = Spec("motor_file", "", "motor YAML giving the defaults of motor.* (load_motor_yaml format; "
                   "relative paths: working directory, then the package's config/)", read_only=True)
@@ -158,7 +158,7 @@ def motor_defaults(node, specs: Sequence[Spec]) -> tuple[Spec, ...]:
     path = node.get_parameter("motor_file").value
     if not path:
         return tuple(specs)
-    from ifoadrc_core.motors import load_motor_yaml
+    from ifoadrc_core.plants import load_motor_yaml
 
     candidates = [Path(path)]
     if not Path(path).is_absolute():

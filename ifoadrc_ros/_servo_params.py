@@ -14,7 +14,7 @@ from dataclasses import fields, replace
 from typing import Any, Mapping
 
 from ifoadrc_core.controllers import CurrentLoopConfig
-from ifoadrc_core.motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_plant
+from ifoadrc_core.plants import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_plant
 from ifoadrc_core.plants import PMSMParams
 from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
 

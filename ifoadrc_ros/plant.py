@@ -39,7 +39,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
-from ifoadrc_core.motors import MOTOR_60ST_M00630C
+from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.plants import PMSMParams, SensorParams
 
 from . import topics

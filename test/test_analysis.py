@@ -6,6 +6,7 @@ import pytest
 from scipy import signal
 
 from ifoadrc_core import analysis as A
+from ifoadrc_core.statespace import feedback_compose, ss_freqresp
 
 AO, B0, WO, G = 26.08, 383.635, 700.0, 0.75
 W = np.geomspace(1e-1, 1e5, 300)
@@ -226,7 +227,7 @@ def test_feedback_compose_against_transfer_function_algebra():
     plant_c = A.plant_ss_continuous(B0, (0.0, AO))
     plant_d = A.plant_ss_zoh(B0, (0.0, AO), TS)
     for ctrl, plant, dt in ((cont, plant_c, None), (disc, plant_d, TS)):
-        Acl, Bcl, Ccl, Dcl = A.feedback_compose(ctrl, plant)
+        Acl, Bcl, Ccl, Dcl = feedback_compose(ctrl, plant)
         cn, cd = signal.ss2tf(ctrl[0], ctrl[1][:, :1], ctrl[2], ctrl[3][:, :1])
         pn, pd_ = signal.ss2tf(*plant)
         char = np.polyadd(np.polymul(cd, pd_), np.polymul(cn[0], pn[0]))
@@ -236,7 +237,7 @@ def test_feedback_compose_against_transfer_function_algebra():
         x = 1j * w if dt is None else np.exp(1j * w * dt)
         Cx = np.polyval(cn[0], x) / np.polyval(cd, x)
         Gx = np.polyval(pn[0], x) / np.polyval(pd_, x)
-        T = A.ss_freqresp((Acl, Bcl, Ccl, Dcl), w, dt)[:, 0, 0]
+        T = ss_freqresp((Acl, Bcl, Ccl, Dcl), w, dt)[0, 0]
         assert rel(T, Cx * Gx / (1 + Cx * Gx)) < 1e-7
     assert A.discrete_loop_stability(disc, plant_d).stable
     # far too large a gain destabilizes the sampled loop
@@ -247,24 +248,24 @@ def test_feedback_compose_against_transfer_function_algebra():
 def test_feedback_compose_with_feedthrough_plant_and_disturbance():
     ctrl = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[2.0, -2.0]]))
     plant = (np.array([[0.5]]), np.array([[1.0, 0.3]]), np.array([[1.0]]), np.array([[0.25, 0.1]]))
-    Acl, Bcl, Ccl, Dcl = A.feedback_compose(ctrl, plant)
+    Acl, Bcl, Ccl, Dcl = feedback_compose(ctrl, plant)
     # y = x + 0.25 u + 0.1 d, u = 2 (r - y) -> y = (x + 0.5 r + 0.1 d)/1.5
     assert np.allclose(Ccl[0], [1 / 1.5]) and np.allclose(Dcl[0], [0.5 / 1.5, 0.1 / 1.5])
     assert np.allclose(Acl, 0.5 + 1.0 * 2 * (-1 / 1.5))
     bad = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[1.0, 4.0]]))
     with pytest.raises(ValueError, match="singular"):
-        A.feedback_compose(bad, plant)
+        feedback_compose(bad, plant)
 
 
 def test_discrete_pd_loop_matches_continuous_at_low_frequency():
     cont, disc = pd_controller_ss(50.0, 0.5, 1e-3, TS)  # crossover ~ 190 rad/s
     w = np.geomspace(1, 100, 30)
-    Tc = A.ss_freqresp(A.feedback_compose(cont, A.plant_ss_continuous(B0, (0.0, AO))), w)[:, 0, 0]
+    Tc = ss_freqresp(feedback_compose(cont, A.plant_ss_continuous(B0, (0.0, AO))), w)[0, 0]
     r = A.discrete_loop_response(disc, A.plant_ss_zoh(B0, (0.0, AO), TS), TS, w)
     # a ZOH loop lags by about half a sample: |T_d - T_c| = O(w ts)
     assert np.max(np.abs(r.closed_loop - Tc)) < 5 * 100 * TS
     md = A.discrete_margins(disc, A.plant_ss_zoh(B0, (0.0, AO), TS), TS)
-    mc = A.margin(lambda x: -A.ss_freqresp(cont, x)[:, 0, 1] * B0 / (1j * x * (1j * x + AO)))
+    mc = A.margin(lambda x: -ss_freqresp(cont, x)[0, 1] * B0 / (1j * x * (1j * x + AO)))
     assert md.omega_c_rad_s == pytest.approx(mc.omega_c_rad_s, rel=1e-3)
     # the ZOH delay ts/2 costs w_c ts/2 rad of phase
     assert mc.phase_margin_deg - md.phase_margin_deg == pytest.approx(

@@ -7,7 +7,7 @@ import pytest
 from scipy import signal
 
 from ifoadrc_core.controllers import CurrentController, CurrentLoopConfig, current_loop_bandwidth, current_loop_response
-from ifoadrc_core.motors import MOTOR_60ST_M00630C
+from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.plants import PMSM, VoltageCommand
 
 M = MOTOR_60ST_M00630C

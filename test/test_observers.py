@@ -7,8 +7,9 @@ import pytest
 from scipy.linalg import expm
 
 from ifoadrc_core.controllers import ADRCConfig, ADRCController
-from ifoadrc_core.observers import ESOConfig, binomial_gains, continuous_freqresp, make_observer, ss_freqresp
+from ifoadrc_core.observers import ESOConfig, LinearNetwork, binomial_gains, continuous_freqresp, fractional_ss, make_observer
 from ifoadrc_core.plants import LTIPlantParams, zoh_matrices
+from ifoadrc_core.statespace import delay_feedthrough, ss_freqresp
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -217,8 +218,6 @@ def test_ifo_closed_loop_is_discrete_stable(method, realization):
 def _ifo_variant(variant: str, closed: bool, method: str = "irid"):
     """Section V IFO-ESO + plant with row 2 realized as ``variant``; ``closed``: u from eq_8_ with
     u0 the input, else u an external input (as when u is limited). Returns A of the composition."""
-    from ifoadrc_core.observers import LinearNetwork, delay_feedthrough, fractional_ss
-
     c = cfg(method=method)
     b1, b2, b3 = c.betas
     integ = fractional_ss(c, -G)

@@ -7,6 +7,7 @@ import pytest
 from scipy import signal
 
 from ifoadrc_core import analysis as A
+from ifoadrc_core.statespace import feedback_compose
 from ifoadrc_core.metrics import step_metrics
 from ifoadrc_core.reports import section5 as S5
 
@@ -22,7 +23,7 @@ def test_simulation_equals_composed_linear_loop(alg):
     from ifoadrc_core.controllers import ADRCController
 
     lin = ADRCController(S5.controller_config(cfg, alg, 1.0, "irid", "faithful")).linear_realization()
-    Acl, Bcl, Ccl, Dcl = A.feedback_compose(lin, A.plant_ss_zoh(cfg.b, (0.0, cfg.a_o), cfg.ts_s))
+    Acl, Bcl, Ccl, Dcl = feedback_compose(lin, A.plant_ss_zoh(cfg.b, (0.0, cfg.a_o), cfg.ts_s))
     _, out, _ = signal.dlsim((Acl, Bcl, Ccl, Dcl, cfg.ts_s), np.ones(t.size))
     assert np.max(np.abs(out[:, 0] - y)) < 1e-9
     assert np.max(np.abs(out[:, 1] - u)) < 1e-7 * max(1.0, np.max(np.abs(u)))

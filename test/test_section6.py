@@ -6,7 +6,7 @@ import pytest
 from scipy import signal
 
 from ifoadrc_core.controllers import ADRCController
-from ifoadrc_core.motors import speed_loop_b0, speed_loop_plant
+from ifoadrc_core.plants import speed_loop_b0, speed_loop_plant
 from ifoadrc_core.simulation import ParameterChange, Step, run_scenario, section6_adrc_config, section6_scenario
 
 ALGS = ("io", "fo", "ifo")

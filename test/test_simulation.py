@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ifoadrc_core.controllers import CurrentLoopConfig
-from ifoadrc_core.motors import MOTOR_60ST_M00630C
+from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.plants import PMSM, CurrentCommand, SensorParams
 from ifoadrc_core.simulation import (ParameterChange, Piecewise, Ramp, Scenario, ServoConfig, SpeedServo, Step,
                                      check_rates, identify_speed_loop_plant, run_batch, run_scenario, simulate)

@@ -13,8 +13,8 @@
   matching a crossover and phase margin, Section V).
 * stability: :func:`theorem_eso` (``th_IFO-ESO``), :func:`theorem_closed_loop`
   (``th_closed-loop``), :func:`proposition_stable` (``prop:stable``); the exact discrete check
-  :func:`discrete_loop_stability` of an implemented controller with a ZOH plant, via the generic
-  :func:`feedback_compose`.
+  :func:`discrete_loop_stability` of an implemented controller with a ZOH plant, via
+  :func:`ifoadrc_core.statespace.feedback_compose`.
 * discrete loop: :func:`discrete_loop_response`, :func:`discrete_margins`,
   :func:`discrete_steady_state`.
 """
@@ -26,8 +26,7 @@ from ._discrete import (DiscreteLoopResponse, SteadyState, continuous_steady_sta
 from ._loop import (ADRCLoop, LoopResponse, LoopSolution, loop_response, model_error, open_loop, plant_freqresp,
                     solve_loop, solve_loop_at)
 from ._operators import ContinuousOperator, DiscreteOperator, LaplaceOperator
-from ._lti import DiscreteStability, dc_gain, discrete_stability, feedback_compose, plant_ss_continuous, \
-    plant_ss_zoh, ss_freqresp
+from ._lti import plant_ss_continuous, plant_ss_zoh
 from ._margins import FairPD, Margins, fair_pd, margin
 from ._timeresp import invert_laplace, step_response
 from ._stability import (MAX_DEGREE, FractionalStability, PropositionCheck, closed_loop_characteristic,
@@ -43,7 +42,6 @@ __all__ = [
     "FractionalStability", "PropositionCheck", "MAX_DEGREE", "commensurate_stability", "eso_characteristic",
     "closed_loop_characteristic", "evaluate", "theorem_eso", "theorem_closed_loop", "proposition_stable",
     "routh_first_column", "discrete_loop_stability",
-    "DiscreteStability", "discrete_stability", "feedback_compose", "ss_freqresp", "dc_gain",
     "plant_ss_continuous", "plant_ss_zoh",
     "DiscreteLoopResponse", "SteadyState", "discrete_loop_response", "discrete_margins", "discrete_steady_state",
     "continuous_steady_state", "plant_with_disturbance_zoh", "invert_laplace", "step_response",

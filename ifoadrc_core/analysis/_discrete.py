@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._loop import ADRCLoop, loop_response
-from ._lti import SS, as_ss, dc_gain, feedback_compose, plant_ss_zoh, ss_freqresp
+from ..statespace import SS, as_ss, dc_gain, feedback_compose, ss_freqresp
+from ._lti import plant_ss_zoh
 from ._margins import Margins, margin
 
 
@@ -49,10 +50,10 @@ def discrete_loop_response(controller: SS, plant: SS, ts_s: float, w_rad_s: np.n
     H = ss_freqresp(cl, w, ts_s)
     K = ss_freqresp(controller, w, ts_s)
     Ap, Bp, Cp, Dp = as_ss(plant)
-    G = ss_freqresp((Ap, Bp[:, :1], Cp, Dp[:, :1]), w, ts_s)[:, 0, 0]
-    dist = H[:, 0, 1] if H.shape[2] > 1 else np.full(w.shape, np.nan + 0j)
-    return DiscreteLoopResponse(w, float(ts_s), H[:, 0, 0], dist, -K[:, 0, 1] * G,
-                                K[:, 0, 0], K[:, 0, 1], G)
+    G = ss_freqresp((Ap, Bp[:, :1], Cp, Dp[:, :1]), w, ts_s)[0, 0]
+    dist = H[0, 1] if H.shape[1] > 1 else np.full(w.shape, np.nan + 0j)
+    return DiscreteLoopResponse(w, float(ts_s), H[0, 0], dist, -K[0, 1] * G,
+                                K[0, 0], K[0, 1], G)
 
 
 def discrete_margins(controller: SS, plant: SS, ts_s: float, w_min_rad_s: float = 1e-1,
@@ -65,8 +66,8 @@ def discrete_margins(controller: SS, plant: SS, ts_s: float, w_min_rad_s: float 
     pu = (Ap, Bp[:, :1], Cp, Dp[:, :1])
 
     def L(w: np.ndarray) -> np.ndarray:
-        K = ss_freqresp(controller, w, ts_s)[:, 0, 1]
-        return -K * ss_freqresp(pu, w, ts_s)[:, 0, 0]
+        K = ss_freqresp(controller, w, ts_s)[0, 1]
+        return -K * ss_freqresp(pu, w, ts_s)[0, 0]
 
     return margin(L, w_min_rad_s, w_max)
 

@@ -26,10 +26,13 @@ fractional operators (``op(r)`` = frequency response of the discrete ``s^r`` fil
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..observers import ESOConfig
+from ..statespace import solve_equilibrated, ss_freqresp
+from ._lti import plant_ss_zoh
 from ._operators import ContinuousOperator, LaplaceOperator, Operator
 
 KINDS = ("io", "fo", "ifo")
@@ -82,8 +85,6 @@ class ADRCLoop:
         if not math.isfinite(self.plant_b) or self.plant_b == 0.0:
             raise ValueError(f"plant_b={self.plant_b!r} is out of range: b must be finite and nonzero")
         # the observer's rules (orders, gains, b0) are the ESO's own: ESOConfig validates them
-        from ifoadrc_core.observers import ESOConfig
-
         cfg = ESOConfig(kind=self.kind, b0=self.b0, ts_s=1.0, omega_o_rad_s=self.omega_o_rad_s,
                         gains=None if self.betas is None else tuple(self.betas),
                         gamma=None if self.kind == "io" else self.gamma, plant_order=m, observer_order=self.n)
@@ -123,8 +124,6 @@ class ADRCLoop:
 
     def with_gains(self, *, kp: float | None = None, kd: tuple[float, ...] | None = None) -> "ADRCLoop":
         """Copy with other auxiliary-law gains."""
-        from dataclasses import replace
-
         return replace(self, kp=self.kp if kp is None else kp, kd=self.kd if kd is None else tuple(kd))
 
 
@@ -139,9 +138,7 @@ def plant_freqresp(loop: ADRCLoop, w_rad_s: np.ndarray, ts_s: float | None = Non
         s = 1j * w
         den = s ** loop.m + sum(a * s ** i for i, a in enumerate(loop.plant_a))
         return loop.plant_b / den
-    from ._lti import plant_ss_zoh, ss_freqresp
-
-    return ss_freqresp(plant_ss_zoh(loop.plant_b, loop.plant_a, ts_s), w, ts_s)[:, 0, 0]
+    return ss_freqresp(plant_ss_zoh(loop.plant_b, loop.plant_a, ts_s), w, ts_s)[0, 0]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -289,7 +286,7 @@ def solve_loop(loop: ADRCLoop, w_rad_s: np.ndarray, *, mode: str = "closed",
     op = ContinuousOperator(w) if operator is None else operator
     g = plant_freqresp(loop, w) if plant_frd is None else np.asarray(plant_frd, dtype=complex)
     M, B = _assemble(loop, op, g, mode, _continuous_power(w, loop.model_order))
-    x = _solve_equilibrated(M, B)
+    x = solve_equilibrated(M, B)
     return LoopSolution(mode, _index(loop), x, np.linalg.det(M))
 
 
@@ -302,33 +299,8 @@ def solve_loop_at(loop: ADRCLoop, s: np.ndarray, *, mode: str = "closed", refine
     op = LaplaceOperator(s)
     den = s ** loop.m + sum(a * s ** i for i, a in enumerate(loop.plant_a))
     M, B = _assemble(loop, op, loop.plant_b / den, mode, op(loop.model_order))
-    x = _solve_equilibrated(M, B, refine=refine)
+    x = solve_equilibrated(M, B, refine=refine)
     return LoopSolution(mode, _index(loop), x, np.linalg.det(M))
-
-
-def _solve_equilibrated(M: np.ndarray, B: np.ndarray, sweeps: int = 6, refine: int = 3) -> np.ndarray:
-    """``solve(M, B)`` per frequency after Ruiz row/column equilibration (the entries span
-    ``1 .. w_o^3``) and iterative refinement with residuals in extended precision."""
-    N, k, _ = M.shape
-    r = np.ones((N, k))
-    c = np.ones((N, k))
-    A = M.copy()
-    for _ in range(sweeps):
-        ri = 1.0 / np.sqrt(np.max(np.abs(A), axis=2))
-        A *= ri[:, :, None]
-        ci = 1.0 / np.sqrt(np.max(np.abs(A), axis=1))
-        A *= ci[:, None, :]
-        r *= ri
-        c *= ci
-    rb = B * r[:, :, None]
-    y = np.linalg.solve(A, rb)
-    # refinement with the residual in extended precision (the loop cancels large terms at low w)
-    A_ext, rb_ext = A.astype(np.clongdouble), rb.astype(np.clongdouble)
-    y_ext = y.astype(np.clongdouble)
-    for _ in range(refine):
-        res = rb_ext - A_ext @ y_ext
-        y_ext = y_ext + np.linalg.solve(A, res.astype(complex))
-    return (y_ext * c[:, :, None]).astype(complex)
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..fractional import discretize
+
 Operator = Callable[[float], np.ndarray]
 
 
@@ -94,8 +96,6 @@ class DiscreteOperator:
 
     def _discrete(self, r: float) -> np.ndarray:
         if r not in self.filters:
-            from ifoadrc_core.fractional import discretize
-
             self.filters[r] = discretize(r, self.ts_s, method=self.method, order=self.order, **self.options)
         return np.asarray(self.filters[r].freqresp(self.w_rad_s), dtype=complex)
 

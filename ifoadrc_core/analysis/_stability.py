@@ -15,7 +15,7 @@ from fractions import Fraction
 import numpy as np
 
 from ._loop import ADRCLoop
-from ._lti import SS, DiscreteStability, discrete_stability, feedback_compose
+from ..statespace import SS, DiscreteStability, discrete_stability, feedback_compose
 
 MAX_DEGREE = 400
 MAX_DENOMINATOR = 100

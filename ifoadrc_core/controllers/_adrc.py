@@ -25,7 +25,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..observers import LinearNetwork, add_eso, integer_ss
-from ..observers._network import SS, Structured
+from ..observers import Structured
+from ..statespace import SS
 from ._adrc_config import ADRCConfig
 from ._kernels import _PythonKernel, make_kernel
 

@@ -26,8 +26,9 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
+from scipy.optimize import brentq
 
-from ..plants._pmsm import PMSMParams
+from ..plants import PMSMParams
 
 __all__ = ["CurrentLoopConfig", "CurrentController", "current_loop_response", "current_loop_bandwidth"]
 
@@ -211,8 +212,6 @@ def current_loop_response(
 def current_loop_bandwidth(config: CurrentLoopConfig, plant: PMSMParams | None = None, *,
                            axis: str = "q", computation_delay: bool = False) -> float:
     """-3 dB bandwidth (rad/s) of :func:`current_loop_response` (first crossing of 1/√2)."""
-    from scipy.optimize import brentq
-
     def f(w: float) -> float:
         g = current_loop_response(config, w, plant, axis=axis, computation_delay=computation_delay)[0]
         return abs(g) - 2 ** -0.5

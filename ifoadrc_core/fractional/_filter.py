@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from ..statespace import series
+
 __all__ = ["FractionalFilter"]
 
 #: Largest FIR memory for which dense ss/poles/zeros are formed (a (M-1)x(M-1) matrix).
@@ -87,20 +89,6 @@ def _step_source(sos: np.ndarray, orders: list[int], offset: int, gain: float, f
         k += o
     lines.append(f"    return {_sum([_term(gain, 'x')])}")
     return "\n".join(lines)
-
-
-def _series(first: tuple, second: tuple) -> tuple:
-    """State-space of ``second`` after ``first`` (states stacked [first, second])."""
-    A1, B1, C1, D1 = first
-    A2, B2, C2, D2 = second
-    n1, n2 = A1.shape[0], A2.shape[0]
-    A = np.zeros((n1 + n2, n1 + n2))
-    A[:n1, :n1] = A1
-    A[n1:, :n1] = B2 @ C1
-    A[n1:, n1:] = A2
-    B = np.vstack([B1, B2 @ D1])
-    C = np.hstack([D2 @ C1, C2])
-    return A, B, C, D2 @ D1
 
 
 def _section_ss(sec: np.ndarray, o: int) -> tuple:
@@ -314,7 +302,7 @@ class FractionalFilter:
             parts += [_section_ss(sec, o) for sec, o in zip(self._sos, self._orders)]
             sys = (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1))
             for p in parts:
-                sys = _series(sys, p)
+                sys = series(sys, p)
             A, B, C, D = sys
             self._ss = (A, B, C * self.gain, D * self.gain)
             for m in self._ss:

@@ -42,10 +42,8 @@ Realization (how the laws become one discrete state space)
   off by -31 deg at 300 rad/s and -114 deg at 700 rad/s (``test_observers.py`` keeps the first two).
 """
 from ._config import KINDS, REALIZATIONS, ESOConfig, binomial_gains
-from ._eso import (DiscreteESO, add_eso, continuous_freqresp, fractional_ss, integer_ss, make_observer,
-                   ss_freqresp)
-from ._network import LinearNetwork, delay_feedthrough, series
+from ._eso import DiscreteESO, add_eso, continuous_freqresp, fractional_ss, integer_ss, make_observer
+from ._network import LinearNetwork, Structured
 
 __all__ = ["ESOConfig", "make_observer", "DiscreteESO", "binomial_gains", "continuous_freqresp", "KINDS",
-           "REALIZATIONS", "LinearNetwork", "add_eso", "fractional_ss", "integer_ss", "delay_feedthrough",
-           "series", "ss_freqresp"]
+           "REALIZATIONS", "LinearNetwork", "Structured", "add_eso", "fractional_ss", "integer_ss"]

@@ -20,10 +20,10 @@ from scipy.linalg import expm
 
 from ..fractional import discretize
 from ._config import ESOConfig
-from ._network import SS, LinearNetwork, series
+from ..statespace import SS, series, ss_freqresp
+from ._network import LinearNetwork
 
-__all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_ss", "continuous_freqresp",
-           "ss_freqresp"]
+__all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_ss", "continuous_freqresp"]
 
 
 @functools.lru_cache(maxsize=256)
@@ -212,14 +212,6 @@ class DiscreteESO:
     def poles(self) -> np.ndarray:
         """Eigenvalues of A (z-plane)."""
         return np.linalg.eigvals(self._A)
-
-
-def ss_freqresp(ss: SS, w_rad_s: np.ndarray, ts_s: float) -> np.ndarray:
-    """``C (zI - A)^-1 B + D`` at ``z = exp(j w ts)``: array (outputs, inputs, N)
-    (``ifoadrc_core.analysis.ss_freqresp``, frequency axis last)."""
-    from ..analysis._lti import ss_freqresp as freqresp
-
-    return np.moveaxis(freqresp(ss, w_rad_s, ts_s), 0, -1)
 
 
 def make_observer(cfg: ESOConfig) -> DiscreteESO:

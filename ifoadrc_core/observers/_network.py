@@ -19,52 +19,14 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["Block", "LinearNetwork", "Structured", "delay_feedthrough", "series"]
+from ..statespace import SS, as_ss
 
-SS = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+__all__ = ["Block", "LinearNetwork", "Structured"]
+
 Expr = Mapping[str, float]
 
 #: Largest condition number of (I - Db M) accepted (a worse one is a near-degenerate algebraic loop).
 ALGEBRAIC_LOOP_COND_MAX = 1e8
-
-
-def _as_ss(ss: SS) -> SS:
-    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in ss)
-    k = A.shape[0] if A.size else 0
-    A = A.reshape(k, k)
-    B = B.reshape(k, -1) if k else np.zeros((0, D.shape[1]))
-    C = C.reshape(-1, k) if k else np.zeros((D.shape[0], 0))
-    if B.shape[1] != D.shape[1] or C.shape[0] != D.shape[0]:
-        raise ValueError(f"(A, B, C, D) shapes {A.shape}, {B.shape}, {C.shape}, {D.shape} are inconsistent")
-    return A, B, C, D
-
-
-def delay_feedthrough(ss: SS) -> SS:
-    """Strictly proper version ``C (zI - A)^-1 B + D z^-1`` of a SISO block (D applied one sample later).
-
-    The impulse response keeps h[k] for k >= 2, h[1] becomes h[1] + h[0] and h[0] becomes 0; one
-    extra state holds the previous input. Used where a block must not pass its current input to
-    its output (the ESO row that receives u, so that u is never in an algebraic loop).
-    """
-    A, B, C, D = _as_ss(ss)
-    k = A.shape[0]
-    A2 = np.zeros((k + 1, k + 1))
-    A2[:k, :k] = A
-    B2 = np.vstack([B, np.ones((1, 1))])
-    C2 = np.hstack([C, D])
-    return A2, B2, C2, np.zeros((1, 1))
-
-
-def series(first: SS, second: SS) -> SS:
-    """``second`` after ``first`` (SISO or matching sizes), states stacked [first, second]."""
-    A1, B1, C1, D1 = _as_ss(first)
-    A2, B2, C2, D2 = _as_ss(second)
-    n1, n2 = A1.shape[0], A2.shape[0]
-    A = np.zeros((n1 + n2, n1 + n2))
-    A[:n1, :n1] = A1
-    A[n1:, :n1] = B2 @ C1
-    A[n1:, n1:] = A2
-    return A, np.vstack([B1, B2 @ D1]), np.hstack([D2 @ C1, C2]), D2 @ D1
 
 
 @dataclass(frozen=True)
@@ -149,7 +111,7 @@ class LinearNetwork:
 
     def add(self, name: str, ss: SS, inputs: Sequence[Expr], outputs: Sequence[str]) -> None:
         """Add block ``name`` with realization ``ss``, input expressions and output signal names."""
-        A, B, C, D = _as_ss(ss)
+        A, B, C, D = as_ss(ss)
         if len(inputs) != B.shape[1] or len(outputs) != C.shape[0]:
             raise ValueError(f"block {name!r}: {len(inputs)} inputs / {len(outputs)} outputs do not match "
                              f"its realization ({B.shape[1]} inputs, {C.shape[0]} outputs)")

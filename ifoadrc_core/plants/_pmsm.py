@@ -5,7 +5,7 @@ Continuous-time model (amplitude-invariant Park transform, SI units):
     L_d di_d/dt = u_d - R_s i_d + ω_e L_q i_q
     L_q di_q/dt = u_q - R_s i_q - ω_e L_d i_d - ω_e ψ_f          (`eq_100`: E = ω_e ψ_f = C_e n)
     T_e = 1.5 p (ψ_f i_q + (L_d - L_q) i_d i_q)
-    J dω_m/dt = T_e - B ω_m - T_c sign(ω_m) - T_L(t)              (`eq_101` in SI, see motors.py)
+    J dω_m/dt = T_e - B ω_m - T_c sign(ω_m) - T_L(t)              (`eq_101` in SI, see ``plants._motors``)
     dθ_m/dt = ω_m,   ω_e = p ω_m
 
 Inverter: average model; the applied voltage is the command projected onto the circle
@@ -42,6 +42,7 @@ import random
 from dataclasses import fields, replace
 from typing import Callable, Union
 
+from ._motors import MOTOR_60ST_M00630C
 from ._pmsm_integration import etd2_advance, etd_tables, rk4_advance
 from ._pmsm_types import (RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand,
                           check_positive)
@@ -66,7 +67,7 @@ class PMSM:
 
     Parameters
     ----------
-    params : motor (default: ``ifoadrc_core.motors.MOTOR_60ST_M00630C``).
+    params : motor (default: ``ifoadrc_core.plants.MOTOR_60ST_M00630C``).
     sensors : sensor chain (default: ideal angle, no noise, T_i = 0.01 s).
     ts_s : plant period (s), default 62.5 µs (16 kHz).
     load_torque : T_L in N·m, a number or any function of time t_s -> N·m (see ``simulation``
@@ -97,8 +98,6 @@ class PMSM:
         integrator: str = "etd2",
     ) -> None:
         if params is None:
-            from ..motors import MOTOR_60ST_M00630C
-
             params = MOTOR_60ST_M00630C
         if not isinstance(params, PMSMParams):
             raise ValueError(f"params={params!r} is not allowed: expected a PMSMParams")

@@ -12,6 +12,8 @@ Coefficients ``coef = (R/L_d, p L_q/L_d, R/L_q, p L_d/L_q, p ψ_f/L_q, 1.5 p ψ_
 """
 from __future__ import annotations
 
+import numpy as np
+
 __all__ = ["etd_tables", "etd2_advance", "rk4_advance", "expm_taylor"]
 
 
@@ -19,8 +21,6 @@ def expm_taylor(m):
     """e^M by scaling and squaring with a degree-18 Taylor polynomial (scaled norm <= 0.5:
     truncation < 1e-22 relative). For the small, well-scaled matrices here it agrees with
     ``scipy.linalg.expm`` to rounding and is much cheaper to call per motor build."""
-    import numpy as np
-
     norm = float(np.max(np.sum(np.abs(m), axis=1)))
     s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
     a = m / (2.0 ** s)
@@ -38,8 +38,6 @@ def etd_tables(coef: tuple[float, ...], h: float, free: float) -> tuple[float, .
     """Entries of Φ = e^{Ah}, Γ1 = ∫_0^h e^{As} ds and Γ2 = (1/h)∫_0^h e^{As}(h - s) ds that the
     step uses: (Φ, Γ1, Γ2) of the i_d row, then for each of Φ, Γ1, Γ2 the (i_q, ω, θ) rows
     against the (i_q, ω) columns. One 12x12 matrix exponential (:func:`expm_taylor`)."""
-    import numpy as np
-
     rd, _, rq, _, ce, kt, _, bj, _ = coef
     a = np.zeros((4, 4))
     a[0, 0] = -rd

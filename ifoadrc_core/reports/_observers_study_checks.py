@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .. import analysis as A
+from ..statespace import discrete_stability
 from ._observers_study_loops import ObserversStudyConfig, bisect_geometric
 from .section5 import controller_config, plant_params
 
@@ -35,7 +36,7 @@ def discrete_observer_radius(cfg: ObserversStudyConfig, m: int, n: int, gamma: f
 
     obs = make_observer(ESOConfig(kind="ifo", b0=1.0, ts_s=cfg.base.ts_s, omega_o_rad_s=omega_o_rad_s, gamma=gamma,
                                   plant_order=m, observer_order=n, method=method, order=cfg.base.order))
-    return A.discrete_stability(obs.ss[0]).spectral_radius
+    return discrete_stability(obs.ss[0]).spectral_radius
 
 
 def theorem_eso_check(cfg: ObserversStudyConfig) -> dict[str, Any]:

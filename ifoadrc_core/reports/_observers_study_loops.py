@@ -3,7 +3,7 @@ forms, robustness of stability to the plant gain b/b0, high-frequency controller
 
 Every loop is the Section V loop of :mod:`ifoadrc_core.reports.section5` (same
 ``Section5Config``, ``controller_config``, ``simulate_step``); the numerics are the library's:
-``ADRCController.linear_realization()``, ``analysis.feedback_compose`` / ``discrete_loop_stability``
+``ADRCController.linear_realization()``, ``statespace.feedback_compose`` / ``discrete_loop_stability``
 / ``discrete_steady_state`` / ``discrete_margins`` / ``loop_margins`` / ``solve_loop`` and the
 closed forms ``p_ifo`` (``eq_57_``), ``p_fo`` (``eq_60``), ``p_io``.
 """
@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import analysis as A
+from ..statespace import feedback_compose, ss_freqresp
 from .section5 import Section5Config, controller_config, simulate_step
 
 LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
@@ -152,8 +153,8 @@ def discrete_y_over_u0(base: Section5Config, alg: str, method: str, w_rad_s: np.
     ``linear_realization(feedforward=True)``) around the ZOH plant, at ``exp(j w ts)``."""
     Ac, Bc, Cc, Dc = _lin(base, alg, method, gain_scale=0.0, feedforward=True)
     ctrl_u0 = (Ac, Bc[:, [-1, 1]], Cc, Dc[:, [-1, 1]])  # inputs [u0, y]: u0 takes the place of r
-    cl = A.feedback_compose(ctrl_u0, _plant(base, base.b / base.b0))
-    return A.ss_freqresp(cl, w_rad_s, base.ts_s)[:, 0, 0]
+    cl = feedback_compose(ctrl_u0, _plant(base, base.b / base.b0))
+    return ss_freqresp(cl, w_rad_s, base.ts_s)[0, 0]
 
 
 def y_over_u0(cfg: ObserversStudyConfig) -> dict[str, Any]:
@@ -302,7 +303,7 @@ def high_frequency_gain(cfg: ObserversStudyConfig) -> dict[str, Any]:
     for alg, method in loop_variants(cfg):
         lin = _lin(base, alg, method)
         cont = A.solve_loop(base.loop(alg), w, mode="controller").transfer("u", "y_in")
-        disc = A.ss_freqresp(lin, wd, base.ts_s)[:, 0, 1]
+        disc = ss_freqresp(lin, wd, base.ts_s)[0, 1]
         rows.append({"algorithm": alg, "method": method_label(alg, method, base.order),
                      "continuous": [float(x) for x in np.abs(cont)], "discrete": [float(x) for x in np.abs(disc)],
                      "feedthrough_y": float(lin[3][0, 1])})

@@ -9,7 +9,7 @@
 
 Every run starts from rest with a reset controller: step 0 -> amplitude (default 1000 r/min),
 PMSM + dq PI current loop (16 kHz) + speed-loop ADRC (8 kHz) on the default motor
-(``ifoadrc_core.motors``), gain scale K in {0.6, 1.0, 1.4} on K_fp and K_ip. Metrics are
+(``ifoadrc_core.plants``), gain scale K in {0.6, 1.0, 1.4} on K_fp and K_ip. Metrics are
 computed on the speed feedback n_f (the loop's output in `eq_45`), normalized by the amplitude,
 with ``ifoadrc_core.metrics``. Nothing is tuned: the parameters are the paper's.
 """
@@ -29,7 +29,7 @@ import numpy as np
 from ..controllers import CurrentLoopConfig, current_loop_bandwidth, current_loop_response
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, \
     render_markdown, step_metrics, step_row
-from ..motors import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, speed_loop_b0, \
+from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, speed_loop_b0, \
     speed_loop_plant
 from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
 from . import _section6_figures as fig

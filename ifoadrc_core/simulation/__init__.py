@@ -21,7 +21,8 @@ from ._paper import SECTION6, section6_adrc_config, section6_scenario, section6_
 from ._lti_tick import ActuatorCommand, ADRCServo, LTIMeasurement, LTIPlantTick
 from ._identify import PlantFit, fit_second_order, identify_speed_loop_plant
 from ._profiles import Constant, Piecewise, Ramp, Step, Sum, as_profile
-from ._scenario import Scenario, run_batch, run_scenario
+from ._batch import run_batch
+from ._scenario import Scenario, run_scenario
 from ._servo import ServoConfig, SpeedServo, check_rates
 from ._vectorized import run_batch_vectorized, vectorizable
 

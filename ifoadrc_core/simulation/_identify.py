@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..controllers._current_loop import CurrentController, CurrentLoopConfig
-from ..motors import MOTOR_60ST_M00630C, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, SpeedLoopScaling
-from ..plants._pmsm import PMSM, RPM_PER_RAD_S, CurrentCommand, PMSMParams, SensorParams, VoltageCommand
+from ..controllers import CurrentController, CurrentLoopConfig
+from ..plants import (MOTOR_60ST_M00630C, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, PMSM, RPM_PER_RAD_S, CurrentCommand,
+                      PMSMParams, SensorParams, SpeedLoopScaling, VoltageCommand)
+from ._servo import check_rates
 
 __all__ = ["PlantFit", "identify_speed_loop_plant", "fit_second_order"]
 
@@ -101,8 +102,6 @@ def identify_speed_loop_plant(
         2π/period_s); settle_s : discarded transient; w_band_rad_s, lines : excited band and
         number of log-spaced lines.
     """
-    from ._servo import check_rates
-
     div = check_rates(current_loop_rate_hz, speed_loop_rate_hz)
     ts = 1.0 / current_loop_rate_hz
     t_speed = div * ts

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from ..controllers import ADRCConfig, ADRCController
-from ..plants._lti import LTIPlant, LTIPlantParams
+from ..plants import LTIPlant, LTIPlantParams
 
 __all__ = ["LTIMeasurement", "ActuatorCommand", "LTIPlantTick", "ADRCServo"]
 

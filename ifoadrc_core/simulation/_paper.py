@@ -12,11 +12,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..controllers import ADRCConfig, pd_gains
-from ..controllers._current_loop import CurrentLoopConfig
-from ..motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_b0
+from ..controllers import ADRCConfig, CurrentLoopConfig, pd_gains
+from ..plants import MOTOR_60ST_M00630C, PAPER_SCALING, PMSMParams, SpeedLoopScaling, speed_loop_b0
 from ..observers import ESOConfig
-from ..plants._pmsm import PMSMParams
 from ._profiles import ProfileLike, Step
 from ._scenario import Scenario
 from ._servo import ServoConfig

@@ -1,23 +1,20 @@
-"""Scenarios of the PMSM servo: what to run (reference, load, changes, plant variations) and
-batch runs over many of them.
+"""Scenarios of the PMSM servo: what to run (reference, load, changes, plant variations).
 
 A :class:`Scenario` builds a fresh ``PMSM`` (the *true* motor, possibly varied) and a fresh
-``SpeedServo`` (configured from the *nominal* motor), resets both, and runs ``simulate``. Batch
-runs are a plain loop over scenarios (optionally spread over worker processes): each scenario is
-an independent nonlinear simulation with its own time-varying inputs and controller.
+``SpeedServo`` (configured from the *nominal* motor), resets both, and runs ``simulate``.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
-from ..plants._pmsm import PMSM, PMSMParams, SensorParams
+from ..plants import MOTOR_60ST_M00630C, PMSM, PMSMParams, SensorParams
 from ._engine import ParameterChange, Trace, simulate
 from ._profiles import ProfileLike, Step, as_profile
 from ._servo import ServoConfig, SpeedServo
 
-__all__ = ["Scenario", "run_scenario", "run_batch"]
+__all__ = ["Scenario", "run_scenario"]
 
 
 @dataclass(frozen=True)
@@ -73,8 +70,6 @@ class Scenario:
 
     def build_plant(self) -> PMSM:
         """Fresh, reset plant (the true motor)."""
-        from ..motors import MOTOR_60ST_M00630C
-
         motor = self.motor or MOTOR_60ST_M00630C
         sensors = self.sensors or SensorParams(speed_filter_tc_s=self.servo.scaling.speed_filter_tc_s)
         return PMSM(motor, sensors, self.servo.ts_s, load_torque=self.load_torque_N_m,
@@ -97,33 +92,3 @@ def run_scenario(scenario: Scenario) -> Trace:
     plant, ctrl = scenario.build()
     return simulate(plant, ctrl, scenario.speed_ref_rpm, scenario.duration_s, changes=scenario.changes,
                     log_every=scenario.log_every, meta={"name": scenario.name})
-
-
-def _run_indexed(args: tuple[int, Scenario]) -> tuple[int, Trace]:
-    i, sc = args
-    return i, run_scenario(sc)
-
-
-def run_batch(scenarios: Sequence[Scenario], *, processes: int = 1, vectorize: bool = False) -> list[Trace]:
-    """Run many scenarios, results in the input order.
-
-    ``processes > 1`` spreads them over worker processes (identical to single runs: every run is
-    deterministic). ``vectorize=True`` runs them together as numpy arrays
-    (``run_batch_vectorized``: equal to single runs to rounding; the scenarios must be eligible,
-    see ``vectorizable``, else ``ValueError`` names the reason).
-    """
-    scenarios = list(scenarios)
-    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
-        raise ValueError(f"processes={processes!r} is out of range: it must be an integer >= 1")
-    if vectorize:
-        from ._vectorized import run_batch_vectorized
-
-        return run_batch_vectorized(scenarios)
-    if processes == 1 or len(scenarios) < 2:
-        return [run_scenario(sc) for sc in scenarios]
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    with ctx.Pool(min(processes, len(scenarios))) as pool:
-        out = dict(pool.imap_unordered(_run_indexed, list(enumerate(scenarios))))
-    return [out[i] for i in range(len(scenarios))]

@@ -17,9 +17,8 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from ..controllers._current_loop import CurrentController, CurrentLoopConfig
-from ..motors import PAPER_SCALING, SpeedLoopScaling
-from ..plants._pmsm import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, VoltageCommand
+from ..controllers import ADRCController, CurrentController, CurrentLoopConfig
+from ..plants import PAPER_SCALING, RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, SpeedLoopScaling, VoltageCommand
 
 __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
 
@@ -136,8 +135,6 @@ class SpeedServo:
         if speed_controller is None:
             if config.speed_loop is None:
                 raise ValueError("speed_loop=None is not allowed without a speed_controller object")
-            from ..controllers import ADRCController
-
             speed_controller = ADRCController(config.speed_loop)
         self.speed_controller = speed_controller
         self.config = config

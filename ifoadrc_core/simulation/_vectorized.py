@@ -17,8 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from ..controllers import ADRCConfig, BatchADRC
-from ..plants._pmsm import RPM_PER_RAD_S
-from ..plants._pmsm_integration import etd2_advance
+from ..plants import RPM_PER_RAD_S, etd2_advance
 from ._engine import Trace
 from ._profiles import as_profile
 from ._scenario import Scenario

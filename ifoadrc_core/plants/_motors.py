@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .plants._pmsm import PMSMParams
+from ._pmsm_types import PMSMParams
 
 __all__ = [
     "MOTOR_60ST_M00630C",
@@ -180,7 +180,7 @@ def load_motor_yaml(path: str | Path, base: PMSMParams = MOTOR_60ST_M00630C) -> 
 
     Fields not given keep the values of ``base``; unknown fields raise ``ValueError``.
     """
-    import yaml
+    import yaml  # PyYAML is needed only to read motor files: the numeric core imports without it
 
     data = yaml.safe_load(Path(path).read_text()) or {}
     if not isinstance(data, dict):
