@@ -39,11 +39,12 @@ from typing import Any, Mapping
 
 import yaml
 
+from ifoadrc_core.validation import ALGORITHMS
+
 __all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "load_protocol",
            "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS"]
 
 PLANTS = ("pmsm", "lti")
-ALGORITHMS = ("io", "fo", "ifo")
 #: Base gains when the file gives none: Section VI (pmsm) and Section V (lti) of the paper.
 DEFAULT_GAINS: dict[str, dict[str, dict[str, float]]] = {
     "pmsm": {"io": {"kp": 2314.69, "kd_s": 0.0185}, "fo": {"kp": 750.0}, "ifo": {"kp": 750.0}},

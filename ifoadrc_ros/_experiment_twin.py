@@ -91,7 +91,7 @@ def plant_start_values(protocol: Protocol) -> dict[str, Any]:
 def twin_run(protocol: Protocol, run: RunSpec) -> Run:
     """The in-process :class:`~ifoadrc_core.scoring.Run` of one protocol run."""
     from ifoadrc_core.plants import PMSM, LTIPlant, LTIPlantParams
-    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, ParameterChange, Piecewise, SpeedServo, simulate
+    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, ScheduledChange, Piecewise, SpeedServo, simulate
 
     from ._servo_params import controller_config, servo_changes
     from .plant import PlantNode
@@ -113,8 +113,8 @@ def twin_run(protocol: Protocol, run: RunSpec) -> Run:
         plant = PMSM(motor, sensors, ts, load_torque=float(p0[load]), computation_delay=bool(p0["computation_delay"]),
                      initial_speed_rpm=float(p0["initial_speed_rpm"]), integrator=p0["integrator"])
         core_load, output, unit, tag, aux = "load_torque", "speed_rpm", "r/min", "rpm", ("i_q_ref_A",)
-    changes = [ParameterChange(0.0, "controller", servo_changes(cfg0, cfg1))]
-    changes += [ParameterChange(tick_of(protocol, s.t_s) * ts, "plant", {core_load: s.value})
+    changes = [ScheduledChange(0.0, "controller", servo_changes(cfg0, cfg1))]
+    changes += [ScheduledChange(tick_of(protocol, s.t_s) * ts, "plant", {core_load: s.value})
                 for s in protocol.load.steps]
     ref = Piecewise(tuple(protocol.reference.times_s), tuple(protocol.reference.values), protocol.reference.initial)
     trace = simulate(plant, ctrl, ref, protocol.duration_s, changes=changes, meta={"name": run.name})

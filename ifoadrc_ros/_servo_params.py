@@ -19,11 +19,11 @@ from ifoadrc_core.plants import PMSMParams
 from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
 
 from ._parameters import Spec
+from ifoadrc_core.validation import ALGORITHMS
 
 __all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
            "servo_changes", "ALGORITHMS"]
 
-ALGORITHMS = ("io", "fo", "ifo")
 _M = MOTOR_60ST_M00630C
 _S = PAPER_SCALING
 

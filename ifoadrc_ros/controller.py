@@ -29,6 +29,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from ifoadrc_core.simulation import Piecewise
+from ifoadrc_core.validation import check_rated_speed
 
 from . import topics
 from ._cdr import JointStateCodec, parse_joint_state
@@ -56,10 +57,8 @@ def _speed_loop(cfg):
 
 
 def _check_speed(v: dict[str, Any], speed_rpm: float, name: str) -> None:
-    rated = float(v["motor.rated_speed_rpm"])
-    if v["plant"] == "pmsm" and not v["allow_over_rated_speed"] and abs(speed_rpm) > rated:
-        raise ValueError(f"{name} reaches {speed_rpm:g} r/min: it is out of range, |speed| must be <= the rated "
-                         f"speed {rated:g} r/min unless allow_over_rated_speed is true")
+    if v["plant"] == "pmsm":
+        check_rated_speed(name, speed_rpm, float(v["motor.rated_speed_rpm"]), bool(v["allow_over_rated_speed"]))
 
 
 class ControllerNode(Node):

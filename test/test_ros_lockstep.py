@@ -76,7 +76,7 @@ def test_live_change_mid_run_matches_engine(ros_procs, case):
     with the same change at that tick gives the same trace (to 1e-9), so the next step response
     is the predicted one."""
     from ifoadrc_core.controllers import pd_gains
-    from ifoadrc_core.simulation import SECTION6, ParameterChange, Piecewise, section6_servo_config
+    from ifoadrc_core.simulation import SECTION6, ScheduledChange, Piecewise, section6_servo_config
 
     col = Collector()
     try:
@@ -98,7 +98,7 @@ def test_live_change_mid_run_matches_engine(ros_procs, case):
         assert child.popen.returncode == 0
         rows = unique_by_stamp(col.decoded("measurement"))
         trace = in_process_trace(section6_servo_config("ifo"), dur, Piecewise((0.0, 0.05), (500.0, 1000.0)),
-                                 changes=[ParameterChange(hold, "controller", core_change)])
+                                 changes=[ScheduledChange(hold, "controller", core_change)])
         _assert_equal_to_engine(rows, trace, round(dur / TS))
         est = unique_by_stamp(col.decoded("estimates"))
         k_hold = round(hold / TS)

@@ -7,7 +7,7 @@ from scipy import signal
 
 from ifoadrc_core.controllers import ADRCController
 from ifoadrc_core.plants import speed_loop_b0, speed_loop_plant
-from ifoadrc_core.simulation import ParameterChange, Step, run_scenario, section6_adrc_config, section6_scenario
+from ifoadrc_core.simulation import ScheduledChange, Step, run_scenario, section6_adrc_config, section6_scenario
 
 ALGS = ("io", "fo", "ifo")
 
@@ -83,7 +83,7 @@ def test_gain_scale_and_paper_parameters():
 
 def test_live_algorithm_switch_through_the_servo():
     base = section6_scenario("io", 1.0, duration_s=0.6)
-    sc = base.with_(changes=(ParameterChange(0.3, "controller", {"kind": "fo", "gamma": 0.75, "kp": 750.0,
+    sc = base.with_(changes=(ScheduledChange(0.3, "controller", {"kind": "fo", "gamma": 0.75, "kp": 750.0,
                                                                   "order": 5, "realization": "integral"}),))
     tr = run_scenario(sc)
     k = int(round(0.3 / 62.5e-6))

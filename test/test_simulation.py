@@ -7,7 +7,7 @@ import pytest
 from ifoadrc_core.controllers import CurrentLoopConfig
 from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.plants import PMSM, CurrentCommand, SensorParams
-from ifoadrc_core.simulation import (ParameterChange, Piecewise, Ramp, Scenario, ServoConfig, SpeedServo, Step,
+from ifoadrc_core.simulation import (ScheduledChange, Piecewise, Ramp, Scenario, ServoConfig, SpeedServo, Step,
                                      check_rates, identify_speed_loop_plant, run_batch, run_scenario, simulate)
 
 M = MOTOR_60ST_M00630C
@@ -88,7 +88,7 @@ def test_rates_must_be_integer_multiples():
 
 
 def test_reference_beyond_rated_speed_needs_the_allow_flag():
-    with pytest.raises(ValueError, match=r"3500 r/min: it is out of range.*allow_over_rated_speed=True"):
+    with pytest.raises(ValueError, match=r"speed_ref_rpm=3500.0 is out of range.*allow_over_rated_speed=True"):
         scenario(speed_ref_rpm=Step(0.0, 0.0, 3500.0))
     servo = SpeedServo(servo_config(), PISpeed())
     with pytest.raises(ValueError, match=r"speed_ref_rpm=-3100.0 is out of range"):
@@ -121,9 +121,9 @@ def test_batch_equals_single_runs():
 
 
 def test_parameter_changes_take_effect_at_the_given_tick():
-    ch = (ParameterChange(0.2, "controller", {"kp": 6.0}),
-          ParameterChange(0.3, "plant", {"load_torque": 0.25}),
-          ParameterChange(0.35, "controller", {"bandwidth_rad_s": 3000.0}))
+    ch = (ScheduledChange(0.2, "controller", {"kp": 6.0}),
+          ScheduledChange(0.3, "plant", {"load_torque": 0.25}),
+          ScheduledChange(0.35, "controller", {"bandwidth_rad_s": 3000.0}))
     sc = scenario(changes=ch)
     tr = run_scenario(sc)
     plain = run_scenario(scenario())
@@ -197,7 +197,7 @@ def test_section5_lti_tick_objects_equal_the_plain_loop():
     from ifoadrc_core.plants import LTIPlant
 
     plant, servo = section5_pair()
-    ch = (ParameterChange(0.1, "plant", {"disturbance": 5.0}),)
+    ch = (ScheduledChange(0.1, "plant", {"disturbance": 5.0}),)
     tr = simulate(plant, servo, 1.0, 0.2, changes=ch)
     assert plant.ts_s == 1 / 8000 and len(tr) == 1600
     # the same loop written out by hand with the core objects
@@ -242,7 +242,7 @@ def test_vectorized_batch_equals_single_runs_to_rounding():
     with pytest.raises(ValueError, match="not vectorizable: a scenario logs observer estimates"):
         run_batch([scs[0].with_(log_estimates=True)], vectorize=True)
     with pytest.raises(ValueError, match="not vectorizable: a scenario changes parameters"):
-        run_batch([scs[0].with_(changes=(ParameterChange(0.01, "plant", {"load_torque": 0.1}),))], vectorize=True)
+        run_batch([scs[0].with_(changes=(ScheduledChange(0.01, "plant", {"load_torque": 0.1}),))], vectorize=True)
 
 
 def test_servo_validate_rejects_bad_changes_without_applying_them():

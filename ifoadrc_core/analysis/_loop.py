@@ -32,10 +32,10 @@ import numpy as np
 
 from ..observers import ESOConfig
 from ..statespace import solve_equilibrated, ss_freqresp
+from ..validation import ALGORITHMS
 from ._lti import plant_ss_zoh
 from ._operators import ContinuousOperator, LaplaceOperator, Operator
 
-KINDS = ("io", "fo", "ifo")
 _DERIVATIVES = ("z1", "observer")
 
 
@@ -75,8 +75,8 @@ class ADRCLoop:
     _gains: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"kind={self.kind!r} is not allowed: choose one of {', '.join(KINDS)}")
+        if self.kind not in ALGORITHMS:
+            raise ValueError(f"kind={self.kind!r} is not allowed: choose one of {', '.join(ALGORITHMS)}")
         object.__setattr__(self, "plant_a", tuple(float(a) for a in self.plant_a))
         object.__setattr__(self, "kd", tuple(float(k) for k in self.kd))
         m = len(self.plant_a)

@@ -9,7 +9,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..observers import ESOConfig
-from ..observers._config import check_int, check_real
+from ..validation import check_int, check_real
 
 __all__ = ["ADRCConfig", "pd_gains", "DERIVATIVES"]
 
@@ -19,10 +19,6 @@ DERIVATIVES = ("z1", "observer")
 def pd_gains(kip: float, kid_s: float) -> tuple[float, tuple[float]]:
     """``(kp, kd)`` of ``C_pd(s) = K_ip (1 + K_id s)`` (``eq_13`` with m = 2; K_id in seconds)."""
     return float(kip), (float(kip) * float(kid_s),)
-
-
-def _finite(name: str, v: Any) -> float:
-    return check_real(name, v, f"{name.split('[')[0]} must be a finite number")
 
 
 @dataclass(frozen=True)
@@ -55,9 +51,9 @@ class ADRCConfig:
         s = object.__setattr__
         if not isinstance(self.eso, ESOConfig):
             raise ValueError(f"eso={self.eso!r} is out of range: eso must be an ESOConfig")
-        s(self, "kp", _finite("kp", self.kp))
+        s(self, "kp", check_real("kp", self.kp, "kp must be a finite number"))
         kd = tuple(self.kd) if isinstance(self.kd, (tuple, list, np.ndarray)) else (self.kd,)
-        kd = tuple(_finite(f"kd[{i}]", v) for i, v in enumerate(kd))
+        kd = tuple(check_real(f"kd[{i}]", v, "kd must be a finite number") for i, v in enumerate(kd))
         p = self.n_derivatives
         if len(kd) not in (0, p):
             raise ValueError(f"kd={self.kd!r} is out of range: kind={self.eso.kind!r} with m={self.eso.m} takes "
@@ -77,8 +73,8 @@ class ADRCConfig:
         s(self, "bumpless_tau_s", check_real("bumpless_tau_s", self.bumpless_tau_s,
                                              "the fade-out time constant must be a finite number > 0 s",
                                              lambda v: v > 0))
-        s(self, "warm_start_samples", check_int("warm_start_samples", self.warm_start_samples, 0,
-                                                "it must be an integer in 0..10000000", 10_000_000))
+        s(self, "warm_start_samples", check_int("warm_start_samples", self.warm_start_samples, 0, 10_000_000,
+                                                "it must be an integer in 0..10000000"))
 
     @property
     def kind(self) -> str:

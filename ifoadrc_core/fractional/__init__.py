@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_band, check_choice, check_int, check_positive, check_r, check_ts
+from ..validation import check_choice, check_int, check_positive
+from ._checks import check_band, check_r, check_ts
 from ._filter import FractionalFilter
 from ._gl import gl_weights
 from ._integer import INTEGER_RULES, integer_sections
@@ -89,18 +90,21 @@ def discretize(r: float, ts_s: float, method: str = "irid", order: int | None = 
             raise ValueError(f"order={order!r} is out of range: method 'gl' has no IIR order; "
                              f"give memory (an integer in {MEMORY_RANGE[0]}..{MEMORY_RANGE[1]})")
         memory = check_int("memory", options.get("memory", DEFAULT_MEMORY), *MEMORY_RANGE,
-                           "the Grünwald–Letnikov memory (samples)")
+                           "the Grünwald–Letnikov memory (samples) must be an integer in "
+                           f"{MEMORY_RANGE[0]}..{MEMORY_RANGE[1]}", integral_float=True)
         resolved["memory"] = memory
         order = memory
         frac_sos = np.zeros((0, 6))
         if rf != 0.0:
             fir = gl_weights(rf, memory) * ts_s ** (-rf)
     else:
-        order = check_int("order", 7 if order is None else order, *ORDER_RANGE, "the IIR order")
+        order = check_int("order", 7 if order is None else order, *ORDER_RANGE,
+                          f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}", integral_float=True)
         if method == "irid":
             a = abs(rf)
             window = check_int("window", options.get("window", 200), 2 * order + 2, WINDOW_MAX,
-                               f"the IRID window (samples, >= 2*order+2 for order={order})")
+                               f"the IRID window (samples, >= 2*order+2 for order={order}) must be an integer in "
+                               f"{2 * order + 2}..{WINDOW_MAX}", integral_float=True)
             h0_default = (7.0 * ts_s / 8.0) ** a if rf != 0.0 else 1.0
             h0 = check_positive("h0", options.get("h0", h0_default), "the IRID h[0]")
             resolved.update(window=window, h0=h0)

@@ -14,17 +14,17 @@ only. Bandwidth gains (Theorem ``th_IFO-ESO``): ``beta_i = C(n+1, i) omega_o^i``
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
 from ..fractional import METHODS as FRACTIONAL_METHODS
 from ..fractional import ORDER_RANGE
-from ..fractional._checks import check_choice, check_real
+from ..validation import ALGORITHMS, check_choice, check_int, check_real
 
-__all__ = ["ESOConfig", "KINDS", "REALIZATIONS", "binomial_gains", "check_real", "check_int"]
+__all__ = ["ESOConfig", "KINDS", "REALIZATIONS", "binomial_gains"]
 
-KINDS = ("io", "fo", "ifo")
+#: Observer kinds: the algorithms (``ifoadrc_core.validation.ALGORITHMS``).
+KINDS = ALGORITHMS
 #: "faithful": every s^(+-gamma), s^chi is the fractional module's direct approximation (finite DC
 #: gain of 1/s^gamma, as in the paper). "integral": 1/s^gamma = (1/s) * s^(1-gamma) with an exact
 #: integer integrator (pole at z = 1), so the ESO keeps integral action.
@@ -34,14 +34,6 @@ REALIZATIONS = ("faithful", "integral")
 def binomial_gains(n: int, omega_o_rad_s: float) -> tuple[float, ...]:
     """``(beta_1, ..., beta_{n+1})`` with ``beta_i = C(n+1, i) omega_o^i`` (all poles at omega_o)."""
     return tuple(math.comb(n + 1, i) * float(omega_o_rad_s) ** i for i in range(1, n + 2))
-
-
-def check_int(name: str, value: Any, lo: int, rule: str, hi: int | None = None) -> int:
-    """Return value as int if it is an integer in lo..hi, else raise naming ``name`` and ``rule``."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < lo \
-            or (hi is not None and int(value) > hi):
-        raise ValueError(f"{name}={value!r} is out of range: {rule}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -86,10 +78,10 @@ class ESOConfig:
                                  lambda v: v != 0))
         s(self, "ts_s", check_real("ts_s", self.ts_s, "the sampling period must be a finite number > 0 s",
                                    lambda v: v > 0))
-        m = check_int("plant_order", self.plant_order, 1, "the plant order m must be an integer >= 1")
+        m = check_int("plant_order", self.plant_order, 1, None, "the plant order m must be an integer >= 1")
         s(self, "plant_order", m)
         n = m if self.observer_order is None else check_int(
-            "observer_order", self.observer_order, 1, "the observer order n must be an integer >= 1")
+            "observer_order", self.observer_order, 1, None, "the observer order n must be an integer >= 1")
         s(self, "observer_order", n)
         if self.kind == "io":
             if self.gamma not in (None, 1, 1.0):
@@ -123,9 +115,8 @@ class ESOConfig:
                                          lambda v: True) for i, v in enumerate(g_)))
         check_choice("method", self.method, FRACTIONAL_METHODS)
         if self.method != "gl":
-            s(self, "order", check_int("order", self.order, ORDER_RANGE[0],
-                                       f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}",
-                                       ORDER_RANGE[1]))
+            s(self, "order", check_int("order", self.order, ORDER_RANGE[0], ORDER_RANGE[1],
+                                       f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}"))
         opts = self.fractional_options
         if isinstance(opts, dict):
             opts = tuple(sorted(opts.items()))

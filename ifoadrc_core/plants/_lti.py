@@ -19,7 +19,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.linalg import expm
 
-from ..observers._config import check_real
+from ..validation import check_real
 
 __all__ = ["LTIPlantParams", "LTIPlant", "BatchLTIPlant", "zoh_matrices", "DISTURBANCE_SIDES"]
 

@@ -33,9 +33,8 @@ drawn in `figure_21`) the same loop has b0 = 9.9 · 2380.9 = 23570.9.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
 
 from ._pmsm_types import PMSMParams
 
@@ -49,7 +48,6 @@ __all__ = [
     "MOTOR_SOURCES",
     "KV_RPM_PER_RAD_S",
     "load_motor_yaml",
-    "motor_to_dict",
 ]
 
 #: K_v of the paper: r/min per rad/s.
@@ -168,11 +166,6 @@ def _unit_factor(iq_unit: str, scaling: SpeedLoopScaling) -> float:
     if iq_unit == "pu":
         return scaling.current_base_A
     raise ValueError(f"iq_unit={iq_unit!r} is not allowed: choose 'A' (amperes) or 'pu' (per unit of K_2)")
-
-
-def motor_to_dict(motor: PMSMParams) -> dict[str, Any]:
-    """Plain dict of a motor (YAML/JSON friendly)."""
-    return asdict(motor)
 
 
 def load_motor_yaml(path: str | Path, base: PMSMParams = MOTOR_60ST_M00630C) -> PMSMParams:

@@ -42,10 +42,10 @@ import random
 from dataclasses import fields, replace
 from typing import Callable, Union
 
+from ..validation import check_positive
 from ._motors import MOTOR_60ST_M00630C
 from ._pmsm_integration import etd2_advance, etd_tables, rk4_advance
-from ._pmsm_types import (RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand,
-                          check_positive)
+from ._pmsm_types import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand
 
 __all__ = [
     "PMSM",
@@ -101,7 +101,7 @@ class PMSM:
             params = MOTOR_60ST_M00630C
         if not isinstance(params, PMSMParams):
             raise ValueError(f"params={params!r} is not allowed: expected a PMSMParams")
-        check_positive("ts_s", ts_s, "the plant period", "s")
+        check_positive("ts_s", ts_s, "the plant period", unit=" s")
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise ValueError(f"substeps={substeps!r} is out of range: the integration substeps must be an integer >= 1")
         if integrator not in ("etd2", "rk4"):
@@ -168,7 +168,7 @@ class PMSM:
         self._fast = (self.integrator == "etd2" and self.substeps == 1 and not self.locked_rotor
                       and p.coulomb_N_m == 0.0)
         c = self._coef
-        self._fast_tab = (c[1], c[3], c[6], 1.0 / p.ld_H, 1.0 / p.lq_H, c[8]) + self._etd[0]
+        self._fast_tab = (1.0 / p.ld_H, 1.0 / p.lq_H, c[8])
         self._counts = s.encoder_counts_per_rev
         self._rad_per_count = TWO_PI / s.encoder_counts_per_rev if s.encoder_counts_per_rev else 0.0
         self._noise = s.current_noise_std_A
@@ -314,8 +314,8 @@ class PMSM:
         if self.computation_delay:
             command, self._pending = self._pending, command
         if self._fast and command.__class__ is VoltageCommand:
-            # hot path: ETD2RK, one substep, free rotor without Coulomb friction (same math as
-            # _integrate + _update_sensors, inlined: this runs 16000 times per simulated second)
+            # the common case: ETD2RK, one substep, free rotor without Coulomb friction (the
+            # arithmetic of _integrate + _update_sensors with fewer branches)
             ud = command.u_d_V  # type: ignore[union-attr]
             uq = command.u_q_V  # type: ignore[union-attr]
             m2 = ud * ud + uq * uq
@@ -325,28 +325,12 @@ class PMSM:
                 uq *= g
             self._ud = ud
             self._uq = uq
-            (cdq, cqd, krel, inv_ld, inv_lq, inv_j, pdd, gdd, hdd, pqq, pqw, pwq, pww, ptq, ptw,
-             gqq, gqw, gwq, gww, gtq, gtw, hqq, hqw, hwq, hww, htq, htw) = self._fast_tab
+            inv_ld, inv_lq, inv_j = self._fast_tab
             fn = self._load_fn
             k = self._k
             tl = (fn((k + 0.5) * self.ts_s) if fn is not None else self._load_const) * inv_j
-            i_d, i_q, w, th = self._id, self._iq, self._w, self._th
-            n_d = cdq * w * i_q
-            n_q = -cqd * w * i_d
-            n_w = krel * i_d * i_q - tl
-            vd = ud * inv_ld + n_d
-            vq = uq * inv_lq + n_q
-            d1 = pdd * i_d + gdd * vd
-            q1 = pqq * i_q + pqw * w + gqq * vq + gqw * n_w
-            w1 = pwq * i_q + pww * w + gwq * vq + gww * n_w
-            t1 = th + ptq * i_q + ptw * w + gtq * vq + gtw * n_w
-            dn_d = cdq * w1 * q1 - n_d
-            dn_q = -cqd * w1 * d1 - n_q
-            dn_w = krel * (d1 * q1 - i_d * i_q)
-            i_d = d1 + hdd * dn_d
-            i_q = q1 + hqq * dn_q + hqw * dn_w
-            w = w1 + hwq * dn_q + hww * dn_w
-            th = t1 + htq * dn_q + htw * dn_w
+            i_d, i_q, w, th = etd2_advance(self._etd[0], self._coef, (self._id, self._iq, self._w, self._th),
+                                           ud * inv_ld, uq * inv_lq, tl, 1.0, 1)
             self._id, self._iq, self._w, self._th = i_d, i_q, w, th
             self._k = k + 1
             if self._counts:

@@ -5,20 +5,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from ..validation import check_nonneg, check_positive
+
 __all__ = ["PMSMParams", "SensorParams", "PMSMMeasurement", "VoltageCommand", "CurrentCommand",
-           "RPM_PER_RAD_S", "check_positive", "check_nonneg"]
+           "RPM_PER_RAD_S"]
 
 RPM_PER_RAD_S = 30.0 / math.pi
-
-
-def check_positive(name: str, value: object, what: str, unit: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name}={value!r} is out of range: {what} must be a finite number > 0 {unit}".rstrip())
-
-
-def check_nonneg(name: str, value: object, what: str, unit: str) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name}={value!r} is out of range: {what} must be a finite number >= 0 {unit}".rstrip())
 
 
 @dataclass(frozen=True)
@@ -56,20 +48,20 @@ class PMSMParams:
     name: str = "pmsm"
 
     def __post_init__(self) -> None:
-        check_positive("rs_ohm", self.rs_ohm, "the stator resistance R_s", "ohm")
-        check_positive("ld_H", self.ld_H, "the d-axis inductance L_d", "H")
-        check_positive("lq_H", self.lq_H, "the q-axis inductance L_q", "H")
-        check_positive("psi_f_Wb", self.psi_f_Wb, "the flux linkage psi_f", "Wb")
+        check_positive("rs_ohm", self.rs_ohm, "the stator resistance R_s", unit=" ohm")
+        check_positive("ld_H", self.ld_H, "the d-axis inductance L_d", unit=" H")
+        check_positive("lq_H", self.lq_H, "the q-axis inductance L_q", unit=" H")
+        check_positive("psi_f_Wb", self.psi_f_Wb, "the flux linkage psi_f", unit=" Wb")
         p = self.pole_pairs
         if isinstance(p, bool) or not isinstance(p, int) or p < 1:
             raise ValueError(f"pole_pairs={p!r} is out of range: the number of pole pairs must be an integer >= 1")
-        check_positive("j_kg_m2", self.j_kg_m2, "the inertia J", "kg*m^2")
-        check_nonneg("b_N_m_s", self.b_N_m_s, "the viscous friction B", "N*m*s/rad")
-        check_nonneg("coulomb_N_m", self.coulomb_N_m, "the Coulomb friction T_c", "N*m")
-        check_positive("u_dc_V", self.u_dc_V, "the DC-bus voltage U_dc", "V")
-        check_positive("rated_speed_rpm", self.rated_speed_rpm, "the rated speed", "r/min")
-        check_positive("rated_torque_N_m", self.rated_torque_N_m, "the rated torque", "N*m")
-        check_positive("current_limit_A", self.current_limit_A, "the current limit", "A")
+        check_positive("j_kg_m2", self.j_kg_m2, "the inertia J", unit=" kg*m^2")
+        check_nonneg("b_N_m_s", self.b_N_m_s, "the viscous friction B", unit=" N*m*s/rad")
+        check_nonneg("coulomb_N_m", self.coulomb_N_m, "the Coulomb friction T_c", unit=" N*m")
+        check_positive("u_dc_V", self.u_dc_V, "the DC-bus voltage U_dc", unit=" V")
+        check_positive("rated_speed_rpm", self.rated_speed_rpm, "the rated speed", unit=" r/min")
+        check_positive("rated_torque_N_m", self.rated_torque_N_m, "the rated torque", unit=" N*m")
+        check_positive("current_limit_A", self.current_limit_A, "the current limit", unit=" A")
 
     @property
     def torque_constant_N_m_per_A(self) -> float:
@@ -113,8 +105,8 @@ class SensorParams:
         c = self.encoder_counts_per_rev
         if isinstance(c, bool) or not isinstance(c, int) or c < 0:
             raise ValueError(f"encoder_counts_per_rev={c!r} is out of range: it must be an integer >= 0 (0 = ideal)")
-        check_nonneg("current_noise_std_A", self.current_noise_std_A, "the current noise", "A")
-        check_nonneg("speed_filter_tc_s", self.speed_filter_tc_s, "the speed filter time constant T_i", "s")
+        check_nonneg("current_noise_std_A", self.current_noise_std_A, "the current noise", unit=" A")
+        check_nonneg("speed_filter_tc_s", self.speed_filter_tc_s, "the speed filter time constant T_i", unit=" s")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ValueError(f"seed={self.seed!r} is not allowed: the noise seed must be an integer")
 

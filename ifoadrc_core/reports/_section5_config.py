@@ -8,8 +8,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from .. import analysis as A
+from ..validation import ALGORITHMS
 
-ALGORITHMS = ("io", "fo", "ifo")
 LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
 #: Numbers printed in the paper (Section V).
 PAPER = {"omega_c_rad_s": 42.0, "phase_margin_deg": 39.9, "kip": 1559.83, "kid_s": 0.0199}

@@ -34,8 +34,8 @@ from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPE
 from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
 from . import _section6_figures as fig
 from .score import _clean
+from ..validation import ALGORITHMS
 
-ALGORITHMS = ("io", "fo", "ifo")
 LABEL = fig.LABEL
 TS = 1.0 / SECTION6["current_loop_rate_hz"]
 

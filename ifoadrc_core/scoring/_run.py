@@ -13,10 +13,11 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from ..validation import ALGORITHMS
+
 __all__ = ["Epoch", "Label", "Run", "label_of", "relevant_changes", "run_from_trace", "GAIN_KEYS",
            "ALGORITHMS"]
 
-ALGORITHMS = ("io", "fo", "ifo")
 
 #: Parameters that scale or set the auxiliary-law gains: the gain variation of a group.
 GAIN_KEYS = ("gain_scale", "io.kp", "io.kd", "fo.kp", "ifo.kp")

@@ -12,11 +12,11 @@ Tick (62.5 µs) sequence, the same in-process and across ROS processes::
   LTIMeasurement``, ``step(ActuatorCommand | None)``), controller :class:`ADRCServo` (ADRC on y).
 * :func:`simulate` runs any such pair; :class:`Scenario` / :func:`run_scenario` /
   :func:`run_batch` build fresh PMSM runs; profiles (:class:`Step`, :class:`Ramp`,
-  :class:`Piecewise`) describe references and loads; :class:`ParameterChange` changes
+  :class:`Piecewise`) describe references and loads; :class:`ScheduledChange` changes
   parameters at given times.
 * :func:`identify_speed_loop_plant` fits G(s) of `eq_45` to the simulator's frequency response.
 """
-from ._engine import ParameterChange, Trace, simulate
+from ._engine import ScheduledChange, Trace, simulate
 from ._paper import SECTION6, section6_adrc_config, section6_scenario, section6_servo_config
 from ._lti_tick import ActuatorCommand, ADRCServo, LTIMeasurement, LTIPlantTick
 from ._identify import PlantFit, fit_second_order, identify_speed_loop_plant
@@ -27,7 +27,7 @@ from ._servo import ServoConfig, SpeedServo, check_rates
 from ._vectorized import run_batch_vectorized, vectorizable
 
 __all__ = [
-    "simulate", "Trace", "ParameterChange",
+    "simulate", "Trace", "ScheduledChange",
     "Scenario", "run_scenario", "run_batch", "run_batch_vectorized", "vectorizable",
     "ServoConfig", "SpeedServo", "check_rates",
     "Constant", "Step", "Ramp", "Piecewise", "Sum", "as_profile",

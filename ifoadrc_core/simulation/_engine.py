@@ -23,11 +23,11 @@ import numpy as np
 
 from ._profiles import ProfileLike, as_profile
 
-__all__ = ["ParameterChange", "Trace", "simulate"]
+__all__ = ["ScheduledChange", "Trace", "simulate"]
 
 
 @dataclass(frozen=True)
-class ParameterChange:
+class ScheduledChange:
     """Change parameters of ``target`` ("plant" or "controller") at time ``t_s``.
 
     Applied at the first tick with t_k >= t_s, before that tick's measurement: plant changes
@@ -77,11 +77,6 @@ class Trace:
 
     def __len__(self) -> int:
         return len(self.t_s)
-
-    def to_dict(self) -> dict[str, list[float]]:
-        out = {"t_s": self.t_s.tolist()}
-        out.update({k: v.tolist() for k, v in self.data.items()})
-        return out
 
     def __repr__(self) -> str:
         return f"Trace({len(self)} samples, columns={self.columns})"
@@ -181,7 +176,7 @@ def simulate(
     reference: ProfileLike,
     duration_s: float,
     *,
-    changes: Iterable[ParameterChange] = (),
+    changes: Iterable[ScheduledChange] = (),
     log_every: int = 1,
     meta: Mapping[str, Any] | None = None,
 ) -> Trace:
@@ -195,7 +190,7 @@ def simulate(
         ``LOG_FIELDS``, ``schedule(**)`` or ``reconfigure(**)`` for changes).
     reference : number or function of time (s) -> reference (r/min for the PMSM servo).
     duration_s : simulated time; the run has round(duration_s / ts) ticks.
-    changes : :class:`ParameterChange` list.
+    changes : :class:`ScheduledChange` list.
     log_every : keep every n-th tick in the trace.
 
     The caller resets plant and controller when a run must start from rest (``run_scenario``
@@ -210,7 +205,7 @@ def simulate(
     ref = as_profile(reference)
     k0 = int(getattr(plant, "tick", 0))
     # change schedule as tick indices
-    sched: dict[int, list[ParameterChange]] = {}
+    sched: dict[int, list[ScheduledChange]] = {}
     for ch in sorted(changes, key=lambda c: c.t_s):
         k = max(0, math.ceil(ch.t_s / ts - 1e-9) - k0)
         if k < n:

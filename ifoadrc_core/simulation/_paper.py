@@ -15,6 +15,7 @@ from typing import Any
 from ..controllers import ADRCConfig, CurrentLoopConfig, pd_gains
 from ..plants import MOTOR_60ST_M00630C, PAPER_SCALING, PMSMParams, SpeedLoopScaling, speed_loop_b0
 from ..observers import ESOConfig
+from ..validation import ALGORITHMS
 from ._profiles import ProfileLike, Step
 from ._scenario import Scenario
 from ._servo import ServoConfig
@@ -33,8 +34,6 @@ SECTION6: dict[str, Any] = {
     "speed_loop_rate_hz": 8000.0,
     "current_loop_rate_hz": 16000.0,
 }
-
-ALGORITHMS = ("io", "fo", "ifo")
 
 
 def section6_adrc_config(

@@ -6,20 +6,14 @@ hashable and printable); any other ``Callable[[float], float]`` works wherever a
 from __future__ import annotations
 
 import bisect
-import math
 from dataclasses import dataclass
-from typing import Callable, Sequence, Union
+from typing import Callable, Union
 
-__all__ = ["Constant", "Step", "Ramp", "Piecewise", "Sum", "ProfileLike", "as_profile", "profile_bounds"]
+from ..validation import check_finite
+
+__all__ = ["Constant", "Step", "Ramp", "Piecewise", "Sum", "ProfileLike", "as_profile"]
 
 ProfileLike = Union[float, int, Callable[[float], float]]
-
-
-def _finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name}={value!r} is out of range: it must be a finite number")
-    return value
 
 
 @dataclass(frozen=True)
@@ -29,7 +23,7 @@ class Constant:
     value: float
 
     def __post_init__(self) -> None:
-        _finite("value", self.value)
+        check_finite("value", self.value)
 
     def __call__(self, t_s: float) -> float:
         return self.value
@@ -44,7 +38,7 @@ class Step:
     final: float = 1.0
 
     def __post_init__(self) -> None:
-        _finite("t0_s", self.t0_s), _finite("initial", self.initial), _finite("final", self.final)
+        check_finite("t0_s", self.t0_s), check_finite("initial", self.initial), check_finite("final", self.final)
 
     def __call__(self, t_s: float) -> float:
         return self.final if t_s >= self.t0_s else self.initial
@@ -60,9 +54,9 @@ class Ramp:
     final: float
 
     def __post_init__(self) -> None:
-        if not (_finite("t1_s", self.t1_s) > _finite("t0_s", self.t0_s)):
+        if not (check_finite("t1_s", self.t1_s) > check_finite("t0_s", self.t0_s)):
             raise ValueError(f"t1_s={self.t1_s!r} is out of range: a ramp needs t1_s > t0_s={self.t0_s!r}")
-        _finite("initial", self.initial), _finite("final", self.final)
+        check_finite("initial", self.initial), check_finite("final", self.final)
 
     def __call__(self, t_s: float) -> float:
         if t_s <= self.t0_s:
@@ -81,8 +75,8 @@ class Piecewise:
     initial: float = 0.0
 
     def __post_init__(self) -> None:
-        times = tuple(_finite("times_s", t) for t in self.times_s)
-        values = tuple(_finite("values", v) for v in self.values)
+        times = tuple(check_finite("times_s", t) for t in self.times_s)
+        values = tuple(check_finite("values", v) for v in self.values)
         if len(times) != len(values):
             raise ValueError(f"times_s has {len(times)} entries and values {len(values)}: they must be equal")
         if any(b <= a for a, b in zip(times, times[1:])):
@@ -109,10 +103,4 @@ def as_profile(value: ProfileLike) -> Callable[[float], float]:
     """A number becomes :class:`Constant`; a callable is returned as is."""
     if callable(value):
         return value
-    return Constant(_finite("value", value))
-
-
-def profile_bounds(profile: Callable[[float], float], times_s: Sequence[float]) -> tuple[float, float]:
-    """(min, max) of a profile over given sample times."""
-    vals = [profile(t) for t in times_s]
-    return min(vals), max(vals)
+    return Constant(check_finite("value", value))

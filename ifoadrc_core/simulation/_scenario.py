@@ -10,7 +10,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 from ..plants import MOTOR_60ST_M00630C, PMSM, PMSMParams, SensorParams
-from ._engine import ParameterChange, Trace, simulate
+from ..validation import check_rated_speed
+from ._engine import ScheduledChange, Trace, simulate
 from ._profiles import ProfileLike, Step, as_profile
 from ._servo import ServoConfig, SpeedServo
 
@@ -28,7 +29,7 @@ class Scenario:
     duration_s : simulated time.
     speed_ref_rpm : reference profile (r/min), number or function of time.
     load_torque_N_m : load profile (N·m), number or function of time.
-    changes : parameter changes at given times (``ParameterChange``).
+    changes : parameter changes at given times (``ScheduledChange``).
     sensors : sensor chain of the plant (T_i defaults to the servo's scaling).
     computation_delay : one-sample computation delay in the plant's inverter.
     initial_speed_rpm : plant speed at t = 0.
@@ -43,7 +44,7 @@ class Scenario:
     duration_s: float = 0.5
     speed_ref_rpm: ProfileLike = Step(0.0, 0.0, 1000.0)
     load_torque_N_m: ProfileLike = 0.0
-    changes: tuple[ParameterChange, ...] = ()
+    changes: tuple[ScheduledChange, ...] = ()
     sensors: SensorParams | None = None
     computation_delay: bool = False
     initial_speed_rpm: float = 0.0
@@ -63,10 +64,7 @@ class Scenario:
             # check on the tick grid (and the end point): the servo checks every tick anyway
             step = max(1, n // 4000)
             worst = max(abs(ref(k * ts)) for k in list(range(0, n, step)) + [n - 1])
-            if worst > self.servo.rated_speed_rpm:
-                raise ValueError(f"speed_ref_rpm reaches {worst:g} r/min: it is out of range, |speed_ref_rpm| "
-                                 f"must be <= the rated speed {self.servo.rated_speed_rpm:g} r/min unless "
-                                 f"allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", worst, self.servo.rated_speed_rpm, False)
 
     def build_plant(self) -> PMSM:
         """Fresh, reset plant (the true motor)."""

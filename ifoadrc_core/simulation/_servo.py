@@ -18,6 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from ..controllers import ADRCController, CurrentController, CurrentLoopConfig
+from ..validation import check_rated_speed
 from ..plants import PAPER_SCALING, RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, SpeedLoopScaling, VoltageCommand
 
 __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
@@ -224,8 +225,7 @@ class SpeedServo:
             pending, self._pending = self._pending, {}
             self.reconfigure(**pending)
         if speed_ref_rpm > self._ref_max or speed_ref_rpm < self._ref_min:
-            raise ValueError(f"speed_ref_rpm={speed_ref_rpm!r} is out of range: |speed_ref_rpm| must be <= "
-                             f"the rated speed {self._rated!r} r/min unless allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", speed_ref_rpm, self._rated, False)
         k = self._k
         if k % self._div == 0:
             k1 = self._k1

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..controllers import ADRCConfig, BatchADRC
 from ..plants import RPM_PER_RAD_S, etd2_advance
+from ..validation import check_rated_speed
 from ._engine import Trace
 from ._profiles import as_profile
 from ._scenario import Scenario
@@ -78,11 +79,9 @@ def run_batch_vectorized(scenarios: Sequence[Scenario]) -> list[Trace]:
         loads[:, j] = [p.load_torque_at((k + 0.5) * ts) for k in range(n)]
         rated = sc.servo.rated_speed_rpm
         if not sc.servo.allow_over_rated_speed and np.max(np.abs(refs[:, j])) > rated:
-            bad = float(refs[np.argmax(np.abs(refs[:, j])), j])
-            raise ValueError(f"speed_ref_rpm={bad!r} is out of range: |speed_ref_rpm| must be <= the rated speed "
-                             f"{rated!r} r/min unless allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", float(refs[np.argmax(np.abs(refs[:, j])), j]), rated, False)
     # ---- plant constants and state
-    tab = np.array([p._fast_tab for p in plants]).T  # (27, S)
+    tab = np.array([(p._coef[1], p._coef[3], p._coef[6]) + p._fast_tab + p._etd[0] for p in plants]).T  # (27, S)
     cdq, cqd, krel, inv_ld, inv_lq, inv_j = tab[:6]
     etd = tuple(tab[6:])  # the ETD2 tables of the free rotor, one array per entry
     coef = (None, cdq, None, cqd, None, None, krel)  # the entries etd2_advance reads
