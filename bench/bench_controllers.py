@@ -93,10 +93,10 @@ def closed_loop_y(cfg: ADRCConfig, n: int) -> list[float]:
     """Measurements of a closed-loop unit-step run (Section V plant, step disturbance at half time):
     replaying them into a fresh controller reproduces that run, so every timed step is realistic
     (bounded signals; an open-loop drive lets the integrators overflow, and inf/nan is slow)."""
-    from ifoadrc_core.plants import LTIPlant
+    from ifoadrc_core.presets import section5_plant
 
     ctrl = ADRCController(cfg)
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     ys = []
     for k in range(n):
         y = plant.output

@@ -88,7 +88,9 @@ def node(module: str, *params: str) -> list[str]:
 
 def in_process_steps_per_s(duration_s: float) -> float:
     from ifoadrc_core.plants import PMSM, SensorParams
-    from ifoadrc_core.simulation import Step, SpeedServo, section6_servo_config, simulate
+    from ifoadrc_core.controllers import SpeedServo
+    from ifoadrc_core.presets import section6_servo_config
+    from ifoadrc_core.simulation import Step, simulate
 
     cfg = section6_servo_config("ifo")
     plant = PMSM(None, SensorParams(speed_filter_tc_s=0.01), cfg.ts_s)

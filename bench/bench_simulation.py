@@ -138,7 +138,8 @@ def best_wall(fn, repeat: int) -> float:
 
 def full_stack(repeat: int, duration_s: float) -> None:
     sys.path.insert(0, str(ROOT))
-    from ifoadrc_core.simulation import section6_scenario, simulate
+    from ifoadrc_core.presets import section6_scenario
+    from ifoadrc_core.simulation import simulate
 
     print(f"\n1) full stack, in-process: 0 -> 1000 r/min step, {duration_s:g} s of motor time "
           f"(best of {repeat}; objects built outside the timing, build time shown)")
@@ -167,7 +168,8 @@ def parts(repeat: int) -> None:
 
     sys.path.insert(0, str(ROOT))
     from ifoadrc_core.plants import PMSM, VoltageCommand
-    from ifoadrc_core.simulation import SpeedServo, section6_servo_config
+    from ifoadrc_core.controllers import SpeedServo
+    from ifoadrc_core.presets import section6_servo_config
 
     plant = PMSM()
     cmd = VoltageCommand(20.0, 80.0)
@@ -187,7 +189,8 @@ def parts(repeat: int) -> None:
 def batch(repeat: int, count: int, duration_s: float) -> None:
     sys.path.insert(0, str(ROOT))
     from ifoadrc_core.plants import MOTOR_60ST_M00630C
-    from ifoadrc_core.simulation import run_batch, section6_scenario
+    from ifoadrc_core.presets import section6_scenario
+    from ifoadrc_core.simulation import run_batch
 
     scs = [section6_scenario(("io", "fo", "ifo")[i % 3], gain_scale=(0.6, 1.0, 1.4)[(i // 3) % 3],
                              duration_s=duration_s, plant_motor=MOTOR_60ST_M00630C.scaled(j_kg_m2=0.5 + i / count))

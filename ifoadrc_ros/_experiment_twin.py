@@ -91,7 +91,9 @@ def plant_start_values(protocol: Protocol) -> dict[str, Any]:
 def twin_run(protocol: Protocol, run: RunSpec) -> Run:
     """The in-process :class:`~ifoadrc_core.scoring.Run` of one protocol run."""
     from ifoadrc_core.plants import PMSM, LTIPlant, LTIPlantParams
-    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, ScheduledChange, Piecewise, SpeedServo, simulate
+    from ifoadrc_core.controllers import ADRCServo, SpeedServo
+    from ifoadrc_core.plants import LTIPlantTick
+    from ifoadrc_core.simulation import Piecewise, ScheduledChange, simulate
 
     from ._servo_params import controller_config, servo_changes
     from .plant import PlantNode

@@ -2,7 +2,7 @@
 an ``ifoadrc_core`` object and names the message entries).
 
 Controller side (``step(t_s, values, reference) -> command values``):
-* :class:`ServoHost` - PMSM: ``ifoadrc_core.simulation.SpeedServo`` (speed loop + current loop).
+* :class:`ServoHost` - PMSM: ``ifoadrc_core.controllers.SpeedServo`` (speed loop + current loop).
 * :class:`ADRCHost` - LTI plant of Section V: ``ifoadrc_core.controllers.ADRCController``,
   ``u = ctrl.step(r, y)`` every tick.
 
@@ -16,7 +16,7 @@ from typing import Any
 
 from ifoadrc_core.controllers import ADRCController
 from ifoadrc_core.plants import PMSM, CurrentCommand, LTIPlant, LTIPlantParams, PMSMMeasurement, VoltageCommand
-from ifoadrc_core.simulation import SpeedServo
+from ifoadrc_core.controllers import SpeedServo
 
 __all__ = ["PMSM_MEASUREMENT", "LTI_MEASUREMENT", "ServoHost", "ADRCHost", "PMSMPlantHost", "LTIPlantHost",
            "command_names"]

@@ -1,7 +1,7 @@
 """Parameters of the ``controller`` node and their mapping onto the core configurations.
 
 The node holds no control math: :func:`servo_config` turns the parameter values into the
-``ServoConfig`` of ``ifoadrc_core.simulation.SpeedServo`` (the same builders as the in-process
+``ServoConfig`` of ``ifoadrc_core.controllers.SpeedServo`` (the same builders as the in-process
 Section VI study, so default parameters give exactly ``section6_servo_config("ifo")``), and
 :func:`stability_reason` runs the exact discrete-time check of ``ifoadrc_core.analysis``
 (``discrete_loop_stability``: eigenvalues of the implemented speed-loop controller's linear
@@ -14,9 +14,11 @@ from dataclasses import fields, replace
 from typing import Any, Mapping
 
 from ifoadrc_core.controllers import CurrentLoopConfig
-from ifoadrc_core.plants import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_plant
+from ifoadrc_core.plants import MOTOR_60ST_M00630C, SpeedLoopScaling, speed_loop_plant
+from ifoadrc_core.presets import PAPER_SCALING
 from ifoadrc_core.plants import PMSMParams
-from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
+from ifoadrc_core.controllers import ServoConfig
+from ifoadrc_core.presets import SECTION6, section6_adrc_config
 
 from ._parameters import Spec
 from ifoadrc_core.validation import ALGORITHMS

@@ -1,6 +1,6 @@
 """``controller`` node: the speed servo (IO/FO/IFO-ADRC speed loop + dq PI current loop).
 
-Hosts ``ifoadrc_core.simulation.SpeedServo`` (with ``plant:=lti``: ``ADRCController`` of the
+Hosts ``ifoadrc_core.controllers.SpeedServo`` (with ``plant:=lti``: ``ADRCController`` of the
 Section V loop, ``u = ctrl.step(r, y)`` every tick); per measurement it does exactly what one tick of
 the in-process engine does, ``command = servo.step(measurement, reference(t_k))``, and answers
 with the command stamped like the measurement (t_k = k·ts recovered from the stamp, so the

@@ -95,7 +95,8 @@ def wait_for_node(node_name: str, timeout_s: float = 20.0) -> None:
 def in_process_trace(servo_cfg, duration_s: float, reference, changes=(), load_torque_N_m: float = 0.0):
     """The engine run the lockstep stack must reproduce (plant built like the plant node)."""
     from ifoadrc_core.plants import PMSM, SensorParams
-    from ifoadrc_core.simulation import SpeedServo, simulate
+    from ifoadrc_core.controllers import SpeedServo
+    from ifoadrc_core.simulation import simulate
 
     plant = PMSM(None, SensorParams(speed_filter_tc_s=0.01), servo_cfg.ts_s, load_torque=load_torque_N_m)
     servo = SpeedServo(servo_cfg)

@@ -10,6 +10,7 @@ import pytest
 from ifoadrc_core.controllers import ADRCConfig, ADRCController, BatchADRC, pd_gains
 from ifoadrc_core.observers import ESOConfig, make_observer
 from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams, zoh_matrices
+from ifoadrc_core.presets import section5_plant
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -74,7 +75,7 @@ def test_pd_gains_of_the_paper():
 def test_ifo_command_is_eq_8_from_the_estimates():
     """u = (u0 - q_hat - f_hat)/b0 with u0 = kp (r - z1), from the estimates of each sample."""
     ctrl = ADRCController(paper_cfg("ifo"))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     for _ in range(300):
         u = ctrl.step(1.0, plant.output)
         e = ctrl.estimates
@@ -87,7 +88,7 @@ def test_ifo_command_is_eq_8_from_the_estimates():
 @pytest.mark.parametrize("kind", ["io", "fo"])
 def test_io_fo_command_has_no_q_hat(kind):
     ctrl = ADRCController(paper_cfg(kind))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     for _ in range(200):
         u = ctrl.step(1.0, plant.output)
         e = ctrl.estimates
@@ -100,7 +101,7 @@ def test_io_fo_command_has_no_q_hat(kind):
 def test_signals_are_the_estimates_of_the_last_sample(kind):
     """``signals()`` (what traces log) is (z1, f_hat, q_hat, u0) of ``estimates``, bit for bit."""
     ctrl = ADRCController(paper_cfg(kind))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     for k in range(120):
         u = ctrl.step(1.0 if k > 10 else 0.0, plant.output)
         e = ctrl.estimates
@@ -137,7 +138,7 @@ def test_zero_steady_state_error_where_the_realization_keeps_integral_action(kin
     assert abs(dc[1]) <= 1e-8  # a constant disturbance is rejected
     # (with Oustaloup the loop has modes near its 0.01 rad/s band edge: cond(I - A) ~ 1e23 makes the
     # DC solve inexact (1e-6) and y needs ~300 s to settle, so it is not in this list)
-    y, _ = simulate(ctrl, LTIPlant.section5(TS), 12000)
+    y, _ = simulate(ctrl, section5_plant(TS), 12000)
     assert abs(y[-1] - 1.0) <= 1e-5
 
 
@@ -147,7 +148,7 @@ def test_faithful_irid_realization_has_a_finite_dc_gain(kind):
     ctrl = ADRCController(paper_cfg(kind))
     dc = dc_gain(*closed_loop(ctrl))
     assert 0.9 < dc[0] < 0.99  # measured 0.9655 (FO), 0.9650 (IFO): a 3.5 % error
-    y, _ = simulate(ctrl, LTIPlant.section5(TS), 12000)
+    y, _ = simulate(ctrl, section5_plant(TS), 12000)
     assert y[-1] == pytest.approx(dc[0], rel=1e-4)
 
 
@@ -155,7 +156,7 @@ def test_faithful_irid_realization_has_a_finite_dc_gain(kind):
 def test_rejects_a_step_disturbance(kind, realization):
     d = 0.2 * B0  # eq_7 units: an input disturbance of 0.2 units of u
     ctrl = ADRCController(paper_cfg(kind, realization=realization))
-    plant = LTIPlant.section5(TS, disturbance=lambda t: d if t >= 0.6 else 0.0)
+    plant = section5_plant(TS, disturbance=lambda t: d if t >= 0.6 else 0.0)
     y, u = simulate(ctrl, plant, 14400)
     k0 = int(0.6 / TS)
     assert abs(y[k0 - 1] - 1.0) < 2e-3
@@ -170,7 +171,7 @@ def test_observer_is_fed_the_limited_u():
     cfg = paper_cfg("ifo", u_min=-0.3, u_max=0.3)
     ctrl = ADRCController(cfg)
     obs = make_observer(cfg.eso)
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     saturated = 0
     for _ in range(3000):
         y = plant.output
@@ -191,7 +192,7 @@ def test_output_update_split_equals_step_and_feeds_the_realized_input():
     b = ADRCController(paper_cfg("ifo"))
     c = ADRCController(paper_cfg("ifo", u_min=-0.3, u_max=0.3))
     d = ADRCController(paper_cfg("ifo"))
-    pa, pc = LTIPlant.section5(TS), LTIPlant.section5(TS)
+    pa, pc = section5_plant(TS), section5_plant(TS)
     dev = []
     for _ in range(2000):
         ya, yc = pa.output, pc.output
@@ -220,7 +221,7 @@ def test_reference_derivative_feedforward_removes_the_ramp_tracking_error():
     errs = []
     for ff in (False, True):
         ctrl = ADRCController(paper_cfg("io"))
-        plant = LTIPlant.section5(TS)
+        plant = section5_plant(TS)
         for k in range(8000):
             r = k * TS
             u = ctrl.step(r, plant.output, dr=(1.0, 0.0) if ff else None)
@@ -319,7 +320,7 @@ SWITCH_K = 240  # 30 ms into the step response: the loop is moving
 
 def _run_switch(changes, naive=False, n=1200, **kw):
     ctrl = ADRCController(paper_cfg("ifo", **kw))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     u = np.zeros(n)
     predicted = None
     for k in range(n):
@@ -362,7 +363,7 @@ def test_switch_at_steady_state_keeps_u():
     leaves u at -d/b."""
     d = 0.2 * B0
     ctrl = ADRCController(paper_cfg("ifo", realization="integral"))
-    plant = LTIPlant.section5(TS, disturbance=lambda t: d)
+    plant = section5_plant(TS, disturbance=lambda t: d)
     simulate(ctrl, plant, 12000)
     ctrl.reconfigure(kind="io", kp=KIP, kd=(KIP * KID,))
     _, u = simulate(ctrl, plant, 800)
@@ -413,7 +414,7 @@ def test_from_dict_flat_and_nested():
 
 def test_reset_and_state_reproduce_a_run():
     ctrl = ADRCController(paper_cfg("ifo"))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     simulate(ctrl, plant, 200)
     x, xp = ctrl.state, plant.state
     y1, u1 = simulate(ctrl, plant, 100)
@@ -432,7 +433,7 @@ def test_copies_continue_identically(kind):
     import pickle
 
     ctrl = ADRCController(paper_cfg(kind))
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     simulate(ctrl, plant, 300)
     twin = copy.deepcopy(ctrl)
     thawed = pickle.loads(pickle.dumps(ctrl))

@@ -33,7 +33,8 @@ def test_record_score_equals_the_in_process_metrics(ros_env, tmp_path):
     0 -> 1000 r/min at 10 ms, load step 0.2 N m at 80 ms (the plant holds for it): the bag's
     score equals step_metrics of section6_scenario run in-process, to rounding."""
     from ifoadrc_core.metrics import step_metrics
-    from ifoadrc_core.simulation import Step, run_scenario, section6_scenario
+    from ifoadrc_core.presets import section6_scenario
+    from ifoadrc_core.simulation import Step, run_scenario
 
     proto = {"plant": "pmsm", "algorithms": ["io"], "gain_scales": [1.4], "duration_s": 0.1,
              "reference": {"steps": [{"t_s": 0.01, "value": 1000.0}]},

@@ -136,7 +136,9 @@ def test_in_process_lti_protocol_matches_the_engine(tmp_path):
     from ifoadrc_core.metrics import step_metrics
     from ifoadrc_core.plants import LTIPlant
     from ifoadrc_core.reports._section5_config import Section5Config, controller_config, plant_params
-    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, Step, simulate
+    from ifoadrc_core.controllers import ADRCServo
+    from ifoadrc_core.plants import LTIPlantTick
+    from ifoadrc_core.simulation import Step, simulate
 
     proto = {"plant": "lti", "algorithms": ["ifo"], "gain_scales": [0.8, 1.2], "duration_s": 0.3,
              "reference": {"steps": [{"t_s": 0.01, "value": 1.0}]}, "controller": {"fo_order": 7}}

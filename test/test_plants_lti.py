@@ -6,6 +6,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams, zoh_matrices
+from ifoadrc_core.presets import section5_plant
 
 TS = 1.0 / 8000.0
 A_O, B = 26.08, 383.635
@@ -13,7 +14,7 @@ A_O, B = 26.08, 383.635
 
 def test_section5_step_response_equals_the_analytic_one():
     # b/(s(s+a)) driven by a unit step: y(t) = b/a (t - (1 - exp(-a t))/a); ZOH is exact for a step
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     n = 4000
     y = np.array([plant.output] + [plant.step(1.0) for _ in range(n)])
     t = np.arange(n + 1) * TS
@@ -38,7 +39,7 @@ def test_third_order_plant_matches_partial_fractions_and_scipy_zoh():
 
 
 def test_sample_convention_output_then_step():
-    plant = LTIPlant.section5(TS)
+    plant = section5_plant(TS)
     assert plant.output == 0.0 and plant.t_s == 0.0
     y1 = plant.step(1.0)
     assert y1 == plant.output and plant.t_s == TS
@@ -51,9 +52,9 @@ def test_sample_convention_output_then_step():
 
 def test_input_disturbance_enters_at_the_mth_derivative():
     # eq_7: y^(m) = ... + b u + d, so d = b c acts like u = c
-    a = LTIPlant.section5(TS)
-    b = LTIPlant.section5(TS)
-    c = LTIPlant.section5(TS, disturbance=lambda t: B * 0.3 if t >= 0.01 else 0.0)
+    a = section5_plant(TS)
+    b = section5_plant(TS)
+    c = section5_plant(TS, disturbance=lambda t: B * 0.3 if t >= 0.01 else 0.0)
     for k in range(400):
         ya = a.step(0.3 if k * TS >= 0.01 else 0.0)
         yb = b.step(0.0, d=B * 0.3 if k * TS >= 0.01 else 0.0)
@@ -63,14 +64,14 @@ def test_input_disturbance_enters_at_the_mth_derivative():
 
 
 def test_output_disturbance_adds_to_the_measurement_only():
-    clean = LTIPlant.section5(TS)
-    dist = LTIPlant.section5(TS, disturbance=lambda t: 0.25, disturbance_side="output")
+    clean = section5_plant(TS)
+    dist = section5_plant(TS, disturbance=lambda t: 0.25, disturbance_side="output")
     assert dist.output == 0.25
     for _ in range(100):
         yc, yd = clean.step(1.0), dist.step(1.0)
         assert yd - yc == pytest.approx(0.25, abs=1e-14)
     np.testing.assert_array_equal(clean.state, dist.state)
-    step_d = LTIPlant.section5(TS, disturbance_side="output")
+    step_d = section5_plant(TS, disturbance_side="output")
     assert step_d.step(0.0, d=0.5) == 0.5 and step_d.state[0] == 0.0
 
 

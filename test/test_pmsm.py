@@ -5,8 +5,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ifoadrc_core.plants import (KV_RPM_PER_RAD_S, MOTOR_60ST_M00630C, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT,
-                                 load_motor_yaml, speed_loop_b0, speed_loop_plant)
+from ifoadrc_core.plants import KV_RPM_PER_RAD_S, MOTOR_60ST_M00630C, load_motor_yaml, speed_loop_b0, speed_loop_plant
+from ifoadrc_core.presets import PAPER_SCALING, PAPER_SPEED_LOOP_PLANT
 from ifoadrc_core.plants import PMSM, CurrentCommand, SensorParams, VoltageCommand
 
 M = MOTOR_60ST_M00630C

@@ -32,7 +32,8 @@ def _assert_equal_to_engine(rows, trace, n):
 
 
 def test_lockstep_equals_in_process_engine(ros_procs):
-    from ifoadrc_core.simulation import Piecewise, section6_servo_config
+    from ifoadrc_core.presets import section6_servo_config
+    from ifoadrc_core.simulation import Piecewise
 
     col = Collector()
     try:
@@ -76,7 +77,8 @@ def test_live_change_mid_run_matches_engine(ros_procs, case):
     with the same change at that tick gives the same trace (to 1e-9), so the next step response
     is the predicted one."""
     from ifoadrc_core.controllers import pd_gains
-    from ifoadrc_core.simulation import SECTION6, ScheduledChange, Piecewise, section6_servo_config
+    from ifoadrc_core.presets import SECTION6, section6_servo_config
+    from ifoadrc_core.simulation import Piecewise, ScheduledChange
 
     col = Collector()
     try:

@@ -37,7 +37,7 @@ def _section5_values(**changes):
 
 def test_section5_plant_lockstep_equals_sample_loop(ros_procs):
     from ifoadrc_core.controllers import ADRCController
-    from ifoadrc_core.plants import LTIPlant
+    from ifoadrc_core.presets import section5_plant
 
     from ifoadrc_ros._servo_params import lti_adrc_config
 
@@ -55,7 +55,7 @@ def test_section5_plant_lockstep_equals_sample_loop(ros_procs):
         rows = unique_by_stamp(col.decoded("measurement"))
         n = round(dur / TS)
         assert [s for s, _ in rows] == [k * 125000 for k in range(n)]
-        plant = LTIPlant.section5(ts_s=TS)
+        plant = section5_plant(ts_s=TS)
         ctrl = ADRCController(lti_adrc_config(_section5_values()))
         ys, us = [], []
         for k in range(n):

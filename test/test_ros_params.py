@@ -24,7 +24,7 @@ def rclpy_ready(ros_env):
 
 @pytest.mark.parametrize("alg", ["io", "fo", "ifo"])
 def test_default_parameters_are_section6(alg):
-    from ifoadrc_core.simulation import section6_servo_config
+    from ifoadrc_core.presets import section6_servo_config
 
     from ifoadrc_ros._servo_params import CONTROLLER_SPECS, servo_config
 

@@ -146,7 +146,8 @@ def test_gain_groups_and_overshoot_fluctuation():
 @pytest.fixture(scope="module")
 def engine_trace():
     """IFO-ADRC K = 1 from rest, step 0 -> 1000 r/min at 10 ms, gain_scale -> 1.4 at 60 ms."""
-    from ifoadrc_core.simulation import ScheduledChange, run_scenario, section6_scenario
+    from ifoadrc_core.presets import section6_scenario
+    from ifoadrc_core.simulation import ScheduledChange, run_scenario
 
     sc = section6_scenario("ifo", 1.0, duration_s=0.1, t_step_s=0.01)
     sc = sc.with_(changes=(ScheduledChange(0.06, "controller", {"kp": 1.4 * 750.0}),))

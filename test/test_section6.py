@@ -7,7 +7,8 @@ from scipy import signal
 
 from ifoadrc_core.controllers import ADRCController
 from ifoadrc_core.plants import speed_loop_b0, speed_loop_plant
-from ifoadrc_core.simulation import ScheduledChange, Step, run_scenario, section6_adrc_config, section6_scenario
+from ifoadrc_core.presets import section6_adrc_config, section6_scenario
+from ifoadrc_core.simulation import ScheduledChange, Step, run_scenario
 
 ALGS = ("io", "fo", "ifo")
 

@@ -4,11 +4,11 @@ import math
 import numpy as np
 import pytest
 
-from ifoadrc_core.controllers import CurrentLoopConfig
-from ifoadrc_core.plants import MOTOR_60ST_M00630C
-from ifoadrc_core.plants import PMSM, CurrentCommand, SensorParams
-from ifoadrc_core.simulation import (ScheduledChange, Piecewise, Ramp, Scenario, ServoConfig, SpeedServo, Step,
-                                     check_rates, identify_speed_loop_plant, run_batch, run_scenario, simulate)
+from ifoadrc_core.controllers import CurrentLoopConfig, ServoConfig, SpeedServo, check_rates
+from ifoadrc_core.plants import MOTOR_60ST_M00630C, PMSM, CurrentCommand, SensorParams
+from ifoadrc_core.presets import PAPER_SPEED_LOOP_PLANT, section5_plant
+from ifoadrc_core.simulation import (Piecewise, Ramp, Scenario, ScheduledChange, Step, identify_speed_loop_plant,
+                                     run_batch, run_scenario, simulate)
 
 M = MOTOR_60ST_M00630C
 
@@ -174,7 +174,7 @@ def test_reset_restores_the_initial_state():
 
 def test_identified_speed_loop_plant_matches_eq_45_within_2_percent():
     fit = identify_speed_loop_plant()
-    errs = fit.coefficient_errors()
+    errs = fit.coefficient_errors(PAPER_SPEED_LOOP_PLANT)
     assert all(abs(e) < 0.02 for e in errs.values()), errs
     assert abs(errs["b"]) < 1e-3 and fit.fit_error < 0.01
     # the per-unit input choice multiplies b by 1/K2 = 9.9
@@ -183,25 +183,23 @@ def test_identified_speed_loop_plant_matches_eq_45_within_2_percent():
 
 
 def section5_pair(kind="ifo"):
-    from ifoadrc_core.controllers import ADRCConfig
+    from ifoadrc_core.controllers import ADRCConfig, ADRCServo
     from ifoadrc_core.observers import ESOConfig
-    from ifoadrc_core.plants import LTIPlant
-    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick
+    from ifoadrc_core.plants import LTIPlantTick
 
     eso = ESOConfig(kind, 383.635, 1 / 8000, omega_o_rad_s=700.0, gamma=0.75, order=7)
-    return LTIPlantTick(LTIPlant.section5()), ADRCServo(ADRCConfig(eso, 356.0))
+    return LTIPlantTick(section5_plant()), ADRCServo(ADRCConfig(eso, 356.0))
 
 
 def test_section5_lti_tick_objects_equal_the_plain_loop():
     from ifoadrc_core.controllers import ADRCController
-    from ifoadrc_core.plants import LTIPlant
 
     plant, servo = section5_pair()
     ch = (ScheduledChange(0.1, "plant", {"disturbance": 5.0}),)
     tr = simulate(plant, servo, 1.0, 0.2, changes=ch)
     assert plant.ts_s == 1 / 8000 and len(tr) == 1600
     # the same loop written out by hand with the core objects
-    p = LTIPlant.section5()
+    p = section5_plant()
     c = ADRCController(servo.controller.config)
     ys = []
     for k in range(1600):
@@ -222,7 +220,8 @@ def test_lti_tick_safe_command_and_bad_changes():
 
 
 def test_vectorized_batch_equals_single_runs_to_rounding():
-    from ifoadrc_core.simulation import section6_scenario, vectorizable
+    from ifoadrc_core.presets import section6_scenario
+    from ifoadrc_core.simulation import vectorizable
 
     scs = []
     for i, alg in enumerate(("io", "fo", "ifo", "ifo")):
@@ -246,7 +245,8 @@ def test_vectorized_batch_equals_single_runs_to_rounding():
 
 
 def test_servo_validate_rejects_bad_changes_without_applying_them():
-    from ifoadrc_core.simulation import SpeedServo, section6_servo_config
+    from ifoadrc_core.controllers import SpeedServo
+    from ifoadrc_core.presets import section6_servo_config
 
     servo = SpeedServo(section6_servo_config("ifo"))
     with pytest.raises(ValueError, match="omega_o_rad_s=-1"):

@@ -42,7 +42,7 @@ try:
 except ImportError:  # the layout before the restructuring (809bce1)
     from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, section6_scenario, section6_servo_config
     from ifoadrc_core.simulation import ParameterChange as ScheduledChange
-    from ifoadrc_core.plants import MOTOR_60ST_M00630C as MOTOR
+    from ifoadrc_core.motors import MOTOR_60ST_M00630C as MOTOR
 INERTIA = "j_kg_m2"
 
 
@@ -118,6 +118,14 @@ def stack_runs(python: str) -> dict[str, dict[str, str]]:
                 for topic in sorted(t for t in bag.topics if t in ("/clock", "/command", "/estimates", "/measurement")):
                     s = bag.series(topic)
                     cols = {k: v for k, v in s.fields.items() if v.dtype.kind in "fiu"}
+                    # from 5 ms on (the first samples at rest may precede the recorder's subscription)
+                    prefix = "clock" if topic == "/clock" else "header.stamp"
+                    keep_t = s.stamp_ns(prefix) >= 5_000_000
+                    cols = {k: v[keep_t] for k, v in cols.items()}
+                    if topic == "/estimates":  # drop the controller's wall-clock timing columns
+                        names = list(s.fields["name"][0])
+                        keep = [i for i, n in enumerate(names) if n not in ("compute_us", "period_us")]
+                        cols["position"] = cols["position"][:, keep]
                     res[f"stack/{bag_dir.name}{topic}"] = _digest(cols)
     return res
 

@@ -8,7 +8,7 @@ Continuous law (``eq_7``), states ``x = (y, y', ..., y^(m-1))``:
 Both u and d_in are held over a sample (ZOH), so ``x[k+1] = Phi x[k] + Gamma (b u[k] + d_in[k])``
 is exact (``Phi = exp(A ts)``, ``Gamma = int_0^ts exp(A t) dt e_m``, from one matrix exponential).
 Sample convention: ``y_k = output`` is measured, u_k computed, then ``step(u_k)`` advances one ts.
-The Section V plant ``b/(s (s + a_o))`` (``eq_53_``) is :meth:`LTIPlant.section5`.
+The Section V plant ``b/(s (s + a_o))`` (``eq_53_``) is ``ifoadrc_core.presets.section5_plant()``.
 """
 from __future__ import annotations
 
@@ -129,13 +129,6 @@ class LTIPlant:
                              f"(y, ..., y^(m-1))")
         self._advance = _advance_function(self._phi, self._gam)
         self.reset()
-
-    @classmethod
-    def section5(cls, ts_s: float = 1.0 / 8000.0, a_o: float = 26.08, b: float = 383.635,
-                 disturbance: Callable[[float], float] | None = None,
-                 disturbance_side: str = "input") -> "LTIPlant":
-        """The Section V plant ``b / (s (s + a_o))`` (``eq_53_``: a_1 = a_o, a_0 = 0)."""
-        return cls(LTIPlantParams(a=(0.0, a_o), b=b, ts_s=ts_s, disturbance_side=disturbance_side), disturbance)
 
     def reset(self) -> None:
         """Back to x0 at t = 0."""

@@ -36,12 +36,11 @@ import math
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+from ..validation import check_positive
 from ._pmsm_types import PMSMParams
 
 __all__ = [
     "MOTOR_60ST_M00630C",
-    "PAPER_SCALING",
-    "PAPER_SPEED_LOOP_PLANT",
     "SpeedLoopScaling",
     "speed_loop_b0",
     "speed_loop_plant",
@@ -76,9 +75,7 @@ class SpeedLoopScaling:
 
     def __post_init__(self) -> None:
         for name in ("speed_base_rpm", "current_base_A", "voltage_base_V", "speed_filter_tc_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}={value!r} is out of range: it must be a finite number > 0")
+            check_positive(name, getattr(self, name), "it")
 
     @property
     def k1(self) -> float:
@@ -91,14 +88,11 @@ class SpeedLoopScaling:
         return 1.0 / self.current_base_A
 
 
-PAPER_SCALING = SpeedLoopScaling()
-
-#: `eq_45` as printed: (num, den), highest power first, input i_q in amperes, output n_r.
-PAPER_SPEED_LOOP_PLANT: tuple[tuple[float, ...], tuple[float, ...]] = ((2380.9,), (1.0, 138.1, 3819.7))
+_PAPER_SCALING = SpeedLoopScaling()  # the defaults are the paper's factors (``presets.PAPER_SCALING``)
 
 _PSI_F = 0.05  # Wb: C_m = 1.5·4·ψ_f = 0.30 N·m/A = 0.637 N·m / (1.5 A rms · √2), rounded
 _TORQUE_CONSTANT = 1.5 * 4 * _PSI_F
-_CM_OVER_J = 2380.9 * PAPER_SCALING.speed_filter_tc_s / (PAPER_SCALING.k1 * KV_RPM_PER_RAD_S)
+_CM_OVER_J = 2380.9 * _PAPER_SCALING.speed_filter_tc_s / (_PAPER_SCALING.k1 * KV_RPM_PER_RAD_S)
 _J_TOTAL = _TORQUE_CONSTANT / _CM_OVER_J
 _B_OVER_J = 38.18  # 1/s, adopted factorization (s + 100)(s + 38.18)
 
@@ -137,7 +131,7 @@ MOTOR_SOURCES: dict[str, str] = {
 
 
 def speed_loop_plant(
-    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = PAPER_SCALING, iq_unit: str = "A"
+    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = _PAPER_SCALING, iq_unit: str = "A"
 ) -> tuple[list[float], list[float]]:
     """Speed-loop plant of `eq_45` in SI-consistent form, from i_q* (ideal current loop) to n_r.
 
@@ -154,7 +148,7 @@ def speed_loop_plant(
 
 
 def speed_loop_b0(
-    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = PAPER_SCALING, iq_unit: str = "A"
+    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = _PAPER_SCALING, iq_unit: str = "A"
 ) -> float:
     """b0 of the speed-loop ADRC: the high-frequency gain (numerator) of :func:`speed_loop_plant`."""
     return speed_loop_plant(motor, scaling, iq_unit)[0][0]

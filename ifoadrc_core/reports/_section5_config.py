@@ -8,11 +8,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from .. import analysis as A
+from ..presets import SECTION5_DESIGN
 from ..validation import ALGORITHMS
 
 LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
 #: Numbers printed in the paper (Section V).
-PAPER = {"omega_c_rad_s": 42.0, "phase_margin_deg": 39.9, "kip": 1559.83, "kid_s": 0.0199}
+PAPER = SECTION5_DESIGN
 #: Swept values of the MSE figures (the paper's are in the images only).
 SWEEPS = {
     "figure_5_2": ("a_o", (5.0, 10.0, 26.08, 50.0, 100.0), {"omega_o": 2000.0, "gamma": 0.75}),

@@ -29,9 +29,9 @@ import numpy as np
 from ..controllers import CurrentLoopConfig, current_loop_bandwidth, current_loop_response
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, \
     render_markdown, step_metrics, step_row
-from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, speed_loop_b0, \
-    speed_loop_plant
-from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
+from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, speed_loop_b0, speed_loop_plant
+from ..presets import PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, SECTION6, section6_scenario
+from ..simulation import Step, identify_speed_loop_plant, run_batch
 from . import _section6_figures as fig
 from .score import _clean
 from ..validation import ALGORITHMS
@@ -149,11 +149,11 @@ def plant_fit(quick: bool) -> tuple[dict[str, Any], Any, Any]:
     f = identify_speed_loop_plant(**kw)
     f_cl = identify_speed_loop_plant(ideal_current_loop=False, **kw)
     num, den = speed_loop_plant()
-    return ({"num": f.num, "den": f.den, "coefficient_errors": f.coefficient_errors(), "fit_error": f.fit_error,
+    return ({"num": f.num, "den": f.den, "coefficient_errors": f.coefficient_errors(PAPER_SPEED_LOOP_PLANT), "fit_error": f.fit_error,
              "paper": {"num": list(PAPER_SPEED_LOOP_PLANT[0]), "den": list(PAPER_SPEED_LOOP_PLANT[1])},
              "model": {"num": num, "den": den},
              "with_pi_current_loop": {"num": f_cl.num, "den": f_cl.den, "fit_error": f_cl.fit_error,
-                                       "coefficient_errors": f_cl.coefficient_errors()}}, f, f_cl)
+                                       "coefficient_errors": f_cl.coefficient_errors(PAPER_SPEED_LOOP_PLANT)}}, f, f_cl)
 
 
 def current_loop_part() -> dict[str, Any]:

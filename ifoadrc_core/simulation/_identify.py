@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers import CurrentController, CurrentLoopConfig
-from ..plants import (MOTOR_60ST_M00630C, PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, PMSM, RPM_PER_RAD_S, CurrentCommand,
-                      PMSMParams, SensorParams, SpeedLoopScaling, VoltageCommand)
-from ._servo import check_rates
+from ..controllers import check_rates
+from ..plants import (MOTOR_60ST_M00630C, PMSM, RPM_PER_RAD_S, CurrentCommand, PMSMParams, SensorParams,
+                      SpeedLoopScaling, VoltageCommand)
 
 __all__ = ["PlantFit", "identify_speed_loop_plant", "fit_second_order"]
 
@@ -44,7 +44,7 @@ class PlantFit:
     model: np.ndarray = field(repr=False)
     fit_error: float = 0.0
 
-    def coefficient_errors(self, reference: tuple = PAPER_SPEED_LOOP_PLANT) -> dict[str, float]:
+    def coefficient_errors(self, reference: tuple) -> dict[str, float]:
         """Relative error of each coefficient against ``reference`` = (num, den)."""
         (b_ref,), (_, a1_ref, a0_ref) = reference
         return {"b": self.num[0] / b_ref - 1.0, "a1": self.den[1] / a1_ref - 1.0, "a0": self.den[2] / a0_ref - 1.0}
@@ -78,7 +78,7 @@ def _lines(period_s: float, w_min: float, w_max: float, count: int) -> np.ndarra
 def identify_speed_loop_plant(
     motor: PMSMParams = MOTOR_60ST_M00630C,
     *,
-    scaling: SpeedLoopScaling = PAPER_SCALING,
+    scaling: SpeedLoopScaling = SpeedLoopScaling(),
     ideal_current_loop: bool = True,
     current_loop: CurrentLoopConfig | None = None,
     computation_delay: bool = False,

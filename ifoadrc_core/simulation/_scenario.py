@@ -9,11 +9,11 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
+from ..controllers import ServoConfig, SpeedServo
 from ..plants import MOTOR_60ST_M00630C, PMSM, PMSMParams, SensorParams
 from ..validation import check_rated_speed
 from ._engine import ScheduledChange, Trace, simulate
 from ._profiles import ProfileLike, Step, as_profile
-from ._servo import ServoConfig, SpeedServo
 
 __all__ = ["Scenario", "run_scenario"]
 

@@ -1,26 +1,78 @@
-"""The paper's Section VI speed servo as configurations: IO/FO/IFO-ADRC on per-unit speed.
+"""The paper's presets: the Section V loop (LTI plant, ``eq_53_``) and the Section VI speed servo.
 
-Speed loop (`figure_21`(b)), 8 kHz: r = K_1 n*, y = n_r = K_1 n_f, output i_q* (A) with
-b0 = K_1 K_v C_m / (T_i J) = 2380.9 (the numerator of `eq_45`, ``motors.speed_loop_b0``), or
+Section V (``eq_53_``): plant ``b / (s (s + a_o))`` with b = 383.635, a_o = 26.08, sampled at
+8 kHz; observers with omega_o = 700 rad/s, gamma = 0.75, s^gamma by IRID of order 7; P law
+K_fp = 356 (FO, IFO), fair PD ``C_pd = 1559.83 (1 + 0.0199 s)`` (IO) designed for the crossover
+42 rad/s with phase margin 39.9 deg.
+
+Section VI speed loop (`figure_21`(b)), 8 kHz: r = K_1 n*, y = n_r = K_1 n_f, output i_q* (A) with
+b0 = K_1 K_v C_m / (T_i J) = 2380.9 (the numerator of `eq_45`, ``plants.speed_loop_b0``), or
 per unit of 1/K_2 = 9.9 A with b0 = 23570.9 (``iq_unit="pu"``; the same loop).
-Observers: β = (3ω_o, 3ω_o², ω_o³), ω_o = 700 rad/s; FO/IFO: γ = 0.75 (n = m = 2, nγ = 1.5),
-s^γ by IRID at 8 kHz, order 5; auxiliary laws: P with K_fp = 750 (FO, IFO, `eq:CP`),
-PD C_pd = 2314.69(1 + 0.0185 s) (IO, `eq_13`). The gain scale K multiplies K_fp and K_ip.
-The output is limited to ±I_max (the observer is fed the limited value).
+Observers: beta = (3 omega_o, 3 omega_o^2, omega_o^3), omega_o = 700 rad/s; FO/IFO: gamma = 0.75
+(n = m = 2, n gamma = 1.5), s^gamma by IRID at 8 kHz, order 5; auxiliary laws: P with K_fp = 750
+(FO, IFO, `eq:CP`), PD C_pd = 2314.69(1 + 0.0185 s) (IO, `eq_13`). The gain scale K multiplies
+K_fp and K_ip. The output is limited to +-I_max (the observer is fed the limited value).
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Callable
 
-from ..controllers import ADRCConfig, CurrentLoopConfig, pd_gains
-from ..plants import MOTOR_60ST_M00630C, PAPER_SCALING, PMSMParams, SpeedLoopScaling, speed_loop_b0
-from ..observers import ESOConfig
-from ..validation import ALGORITHMS
-from ._profiles import ProfileLike, Step
-from ._scenario import Scenario
-from ._servo import ServoConfig
+from .controllers import ADRCConfig, CurrentLoopConfig, ServoConfig, pd_gains
+from .observers import ESOConfig
+from .plants import MOTOR_60ST_M00630C, LTIPlant, LTIPlantParams, PMSMParams, SpeedLoopScaling, speed_loop_b0
+from .simulation import ProfileLike, Scenario, Step
+from .validation import ALGORITHMS
 
-__all__ = ["SECTION6", "section6_adrc_config", "section6_servo_config", "section6_scenario"]
+__all__ = ["SECTION5", "SECTION5_DESIGN", "section5_plant", "PAPER_SCALING", "PAPER_SPEED_LOOP_PLANT", "SECTION6",
+           "section6_adrc_config", "section6_servo_config", "section6_scenario"]
+
+#: Section V loop: plant ``b / (s (s + a_o))`` (``eq_53_``), observer and gains.
+SECTION5: dict[str, Any] = {
+    "a_o": 26.08,
+    "b": 383.635,
+    "fs_hz": 8000.0,
+    "omega_o_rad_s": 700.0,
+    "gamma": 0.75,
+    "method": "irid",
+    "order": 7,
+    "kfp": 356.0,
+}
+
+#: Section V fair PD of the IO-ADRC as printed: crossover (rad/s), phase margin (deg), K_ip, K_id (s).
+SECTION5_DESIGN: dict[str, float] = {"omega_c_rad_s": 42.0, "phase_margin_deg": 39.9, "kip": 1559.83, "kid_s": 0.0199}
+
+#: Per-unit factors of the Section VI servo (`figure_21`): 1/K_1 = 1200 r/min, 1/K_2 = 9.9 A,
+#: K_0 = 20.3, T_i = 0.01 s (the defaults of ``SpeedLoopScaling``).
+PAPER_SCALING = SpeedLoopScaling()
+
+#: `eq_45` as printed: (num, den), highest power first, input i_q in amperes, output n_r.
+PAPER_SPEED_LOOP_PLANT: tuple[tuple[float, ...], tuple[float, ...]] = ((2380.9,), (1.0, 138.1, 3819.7))
+
+
+def section5_plant(ts_s: float = 1.0 / 8000.0, a_o: float = SECTION5["a_o"], b: float = SECTION5["b"],
+                   disturbance: Callable[[float], float] | None = None,
+                   disturbance_side: str = "input") -> LTIPlant:
+    """The Section V plant ``b / (s (s + a_o))`` (``eq_53_``: a_1 = a_o, a_0 = 0).
+
+    Parameters
+    ----------
+    ts_s : float
+        Sample period (s); the paper's 8 kHz by default.
+    a_o : float
+        Pole ``a_o`` (1/s).
+    b : float
+        High-frequency gain (units of y per unit of u per s^2).
+    disturbance : callable, optional
+        d(t), added on ``disturbance_side``.
+    disturbance_side : {"input", "output"}
+        Where d enters (see ``LTIPlantParams``).
+
+    Returns
+    -------
+    LTIPlant
+    """
+    return LTIPlant(LTIPlantParams(a=(0.0, a_o), b=b, ts_s=ts_s, disturbance_side=disturbance_side), disturbance)
+
 
 #: Parameters printed in Section VI.
 SECTION6: dict[str, Any] = {

@@ -17,9 +17,10 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from ..controllers import ADRCController, CurrentController, CurrentLoopConfig
-from ..validation import check_rated_speed
-from ..plants import PAPER_SCALING, RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, SpeedLoopScaling, VoltageCommand
+from ..plants import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, SpeedLoopScaling, VoltageCommand
+from ..validation import check_positive, check_rated_speed
+from ._adrc import ADRCController
+from ._current_loop import CurrentController, CurrentLoopConfig
 
 __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
 
@@ -27,8 +28,7 @@ __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
 def check_rates(current_loop_rate_hz: float, speed_loop_rate_hz: float) -> int:
     """Ratio N of the two loop rates; ``ValueError`` unless it is an integer >= 1."""
     for name, value in (("current_loop_rate_hz", current_loop_rate_hz), ("speed_loop_rate_hz", speed_loop_rate_hz)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValueError(f"{name}={value!r} is out of range: a loop rate must be a finite number > 0 Hz")
+        check_positive(name, value, "a loop rate", unit=" Hz")
     ratio = current_loop_rate_hz / speed_loop_rate_hz
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
@@ -47,7 +47,7 @@ class ServoConfig:
     speed_loop : configuration of the speed controller (an ``ADRCConfig``) or ``None`` when a
         controller object is handed to :class:`SpeedServo` directly.
     current_loop_rate_hz, speed_loop_rate_hz : 16000 and 8000 Hz (integer ratio).
-    scaling : K_1, K_2, T_i factors (``motors.PAPER_SCALING``).
+    scaling : K_1, K_2, T_i factors (default: the paper's, ``presets.PAPER_SCALING``).
     iq_unit : "A" (speed loop outputs amperes) or "pu" (per unit of 1/K_2 amperes).
     rated_speed_rpm : |speed_ref_rpm| above it raises ``ValueError`` unless
         ``allow_over_rated_speed``.
@@ -59,7 +59,7 @@ class ServoConfig:
     speed_loop: Any = None
     current_loop_rate_hz: float = 16000.0
     speed_loop_rate_hz: float = 8000.0
-    scaling: SpeedLoopScaling = PAPER_SCALING
+    scaling: SpeedLoopScaling = SpeedLoopScaling()
     iq_unit: str = "A"
     rated_speed_rpm: float = 3000.0
     allow_over_rated_speed: bool = False
@@ -81,9 +81,7 @@ class ServoConfig:
                              f"{1.0 / self.speed_loop_rate_hz!r} s")
         if self.iq_unit not in ("A", "pu"):
             raise ValueError(f"iq_unit={self.iq_unit!r} is not allowed: choose 'A' or 'pu'")
-        r = self.rated_speed_rpm
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-            raise ValueError(f"rated_speed_rpm={r!r} is out of range: it must be a finite number > 0 r/min")
+        check_positive("rated_speed_rpm", self.rated_speed_rpm, "it", unit=" r/min")
         if not math.isfinite(self.i_d_ref_A) or abs(self.i_d_ref_A) > self.current_loop.current_limit_A:
             raise ValueError(f"i_d_ref_A={self.i_d_ref_A!r} is out of range: |i_d_ref_A| must be <= "
                              f"current_limit_A={self.current_loop.current_limit_A!r}")

@@ -1,6 +1,7 @@
-"""Per-tick objects of the Section V loop: LTI plant b/(s^m + ...) and an ADRC directly on y.
+"""Per-tick LTI plant ``b/(s^m + ...)`` and its measurement and command records (Section V loop).
 
-Same protocol as the PMSM pair, so the engine and the ROS nodes host either::
+Same protocol as the PMSM, so the engine and the ROS nodes host either (the controller is
+``ifoadrc_core.controllers.ADRCServo``)::
 
     m = plant.measure()                 # LTIMeasurement(t_s, y)
     c = controller.step(m, r)           # ActuatorCommand(u)
@@ -14,10 +15,9 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from ..controllers import ADRCConfig, ADRCController
-from ..plants import LTIPlant, LTIPlantParams
+from ._lti import LTIPlant, LTIPlantParams
 
-__all__ = ["LTIMeasurement", "ActuatorCommand", "LTIPlantTick", "ADRCServo"]
+__all__ = ["LTIMeasurement", "ActuatorCommand", "LTIPlantTick"]
 
 
 @dataclass(slots=True)
@@ -40,15 +40,15 @@ class LTIPlantTick:
 
     Parameters
     ----------
-    plant : an ``LTIPlant`` (default ``LTIPlant.section5()``: b = 383.635, a_o = 26.08, 8 kHz).
+    plant : an ``LTIPlant`` (the Section V plant: ``ifoadrc_core.presets.section5_plant()``).
     disturbance : d(t) added as ``LTIPlant.step``'s ``d`` argument (a number or function of time,
         settable later with ``reconfigure(disturbance=...)``), on the plant's disturbance side.
     """
 
     LOG_FIELDS = ("y_true", "u_applied", "disturbance")
 
-    def __init__(self, plant: LTIPlant | None = None, disturbance: float | Callable[[float], float] = 0.0) -> None:
-        self.plant = plant if plant is not None else LTIPlant.section5()
+    def __init__(self, plant: LTIPlant, disturbance: float | Callable[[float], float] = 0.0) -> None:
+        self.plant = plant
         self.ts_s = self.plant.params.ts_s
         self._set_d(disturbance)
         self._d_next = 1 if self.plant.params.disturbance_side == "output" else 0
@@ -103,53 +103,3 @@ class LTIPlantTick:
         fn = self._d_fn
         d = fn(self._k * self.ts_s) if fn is not None else self._d_const
         return (self.plant.state[0], self._u, d)
-
-
-class ADRCServo:
-    """ADRC directly on the measured y: ``step(measurement, r) -> ActuatorCommand``.
-
-    Parameters
-    ----------
-    controller : an ``ADRCController`` or an ``ADRCConfig`` to build one.
-    """
-
-    LOG_FIELDS = ("u", "z1", "f_hat", "q_hat", "u0")
-
-    def __init__(self, controller: ADRCController | ADRCConfig) -> None:
-        self.controller = controller if isinstance(controller, ADRCController) else ADRCController(controller)
-        self._pending: dict[str, Any] = {}
-        self.log_estimates = True
-        self.reset()
-
-    def reset(self) -> None:
-        self.controller.reset()
-        self._k = 0
-        self._u = 0.0
-
-    def reconfigure(self, **changes: Any) -> None:
-        self.controller.reconfigure(**changes)
-
-    def schedule(self, **changes: Any) -> None:
-        """Changes applied at the start of the next :meth:`step`."""
-        self._pending.update(changes)
-
-    def step(self, m: LTIMeasurement, r: float) -> ActuatorCommand:
-        if self._pending:
-            pending, self._pending = self._pending, {}
-            self.reconfigure(**pending)
-        self._u = self.controller.step(r, m.y)
-        self._k += 1
-        return ActuatorCommand(self._u)
-
-    @property
-    def estimates(self) -> dict[str, Any]:
-        return self.controller.estimates
-
-    @property
-    def diagnostics(self) -> dict[str, Any]:
-        return {"tick": self._k, "u": self._u}
-
-    def log_row(self) -> tuple[float, ...]:
-        if not self.log_estimates:
-            return (self._u, math.nan, math.nan, math.nan, math.nan)
-        return (self._u,) + self.controller.signals()
