@@ -140,7 +140,7 @@ class SpeedServo:
         self.current_controller = CurrentController(config.current_loop)
         self._pending: dict[str, Any] = {}
         #: read the observer signals at every speed sample for :meth:`log_row` (the ADRC's
-        #: ``signals()``: about 1.5 µs per speed sample; controllers without it log NaN)
+        #: ``signals()``; controllers without it log NaN)
         self._signals = getattr(speed_controller, "signals", None) if log_estimates else None
         self.log_estimates = callable(self._signals)
         self._build()

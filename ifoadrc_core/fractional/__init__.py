@@ -1,4 +1,4 @@
-"""Discrete-time approximations of the fractional operator s^r (issue 2, items 3-4).
+"""Discrete-time approximations of the fractional operator s^r.
 
     s^r = s^k * s^(r - k),   k = trunc(r),   0 <= |r - k| < 1,
 
@@ -54,8 +54,18 @@ OPTIONS = {
 def default_oustaloup_band(ts_s: float) -> tuple[float, float]:
     """Default Oustaloup band (w_b, w_h) = (0.01, 0.8 pi/ts) rad/s.
 
-    Chosen (measured, ``ifoadrc accuracy``) so that N = 7 meets 0.5 dB / 3 deg over 1-1000 rad/s at
-    8 kHz: the edge errors stay two decades below 1 rad/s and above 1000 rad/s is ~1.3 decades.
+    With N = 7 at 8 kHz the error is within 0.5 dB / 3 deg over 1-1000 rad/s (``ifoadrc accuracy``):
+    the band edges lie two decades below 1 rad/s and about 1.3 decades above 1000 rad/s.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sampling period (s).
+
+    Returns
+    -------
+    tuple of float
+        ``(w_b, w_h)`` in rad/s.
     """
     return 0.01, 0.8 * math.pi / ts_s
 

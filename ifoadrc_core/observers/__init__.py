@@ -29,17 +29,8 @@ Realization (how the laws become one discrete state space)
   left are well posed: ``e = y - z_1`` through row 1 (return difference 1 + D_I beta_1 = 3.25) and,
   when a limited u (not the command) drives the observer, row n through q_hat
   (1 - D_I (D_gamma - D_chi) = 125.5), Section V with IRID.
-* Measured (Section V: m = n = 2, gamma = 0.75, omega_o = 700 rad/s, 8 kHz, order 7): the
-  observer alone (u an input) has max |z| = 0.9913 (IRID), 0.99999 (Oustaloup); the loop with the
-  ZOH plant and K_fp = 356 0.99824 (IRID); Y/U0 of the discrete loop is within 0.3 dB / 1.5 deg of
-  ``eq_57_`` over 1-150 rad/s with Oustaloup (with IRID its operator error shows: +2.2 dB at
-  10 rad/s, +1.3 dB at 42 rad/s, -21 dB / +125 deg at 1 rad/s).
-* Rejected (same configuration): row n strictly proper (feedthrough delayed one sample, so that u[k]
-  could not reach the estimates of sample k) -> observer with an independent u unstable,
-  |z| = 239 (IRID) / 233 (Oustaloup); q_hat delayed one sample -> |z| = 77; row n fully delayed
-  -> |z| = 126; every row strictly proper -> closed loop unstable, |z| = 2.13; the chi-form row n
-  (``z_n^(chi) = z_{n+1} + b0 u + beta_n e``) with q_hat from past samples -> stable, but Y/U0 is
-  off by -31 deg at 300 rad/s and -114 deg at 700 rad/s (``test_observers.py`` keeps the first two).
+
+Measurements of this realization and the alternatives that were rejected: ``docs/design.md``.
 """
 from ._config import KINDS, REALIZATIONS, ESOConfig, binomial_gains
 from ._eso import DiscreteESO, add_eso, continuous_freqresp, fractional_ss, integer_ss, make_observer

@@ -24,7 +24,7 @@ ramps are exact; ``substeps`` steps per period):
   the second-order exponential Runge-Kutta scheme of Cox & Matthews (ETD2RK): predictor with N
   held, corrector with N varying linearly over the step. Exact where N = 0 (locked rotor,
   ideal-current mechanics); otherwise O(h^3) local error in the ω_e·i terms (tested against RK4).
-* ``integrator="rk4"``: classic RK4 on the full nonlinear model (reference, ~2.5x slower).
+* ``integrator="rk4"``: classic RK4 on the full nonlinear model (the reference integrator).
 
 The ideal current mode integrates the (then linear) mechanics exactly. Coulomb friction uses the friction
 sign of the start of the step, stops the rotor when ω_m would cross zero, and holds it while

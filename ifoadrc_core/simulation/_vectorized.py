@@ -7,7 +7,7 @@ arrays of shape (S,) instead of floats. References and loads are sampled on the 
 before the run. Eligible scenarios (:func:`vectorizable`): same tick, divider and duration, an
 ``ADRCConfig`` speed loop, no parameter changes, no current noise, no Coulomb friction, the
 default integrator, a voltage-driven plant, no estimate logging. The traces equal
-``run_scenario`` to rounding (tested); per-scenario cost falls with S (bench_simulation.py).
+``run_scenario`` to rounding (tested); the cost per scenario falls with S.
 """
 from __future__ import annotations
 
