@@ -107,7 +107,36 @@ def section6_adrc_config(
     speed_loop_rate_hz: float = SECTION6["speed_loop_rate_hz"],
     current_limit_A: float | None = None,
 ) -> ADRCConfig:
-    """ADRC of the speed loop (see the module docstring); b0 from the nominal ``motor``."""
+    """The speed-loop ADRC of Section VI (see the module docstring).
+
+    Parameters
+    ----------
+    algorithm : {"io", "fo", "ifo"}
+        IO-ADRC (PD ``eq_13``), FO-ADRC or IFO-ADRC (P law ``eq:CP``).
+    gain_scale : float
+        K, multiplies K_fp (FO, IFO) or K_ip (IO).
+    motor : PMSMParams
+        Nominal motor: b0 (``speed_loop_b0``) and the current limit come from it.
+    scaling : SpeedLoopScaling
+        Per-unit factors K_1, K_2, T_i.
+    iq_unit : {"A", "pu"}
+        Unit of the speed-loop output i_q*.
+    b0 : float, optional
+        Override of the nominal gain (per unit of speed per unit of output per s^2).
+    omega_o_rad_s, gamma, method, order, realization
+        Observer: bandwidth (rad/s), fractional order, discretization of s^r and its order, and
+        the realization of ``1/s^gamma`` (``ESOConfig``).
+    kfp, kip, kid_s : float
+        K_fp, K_ip and K_id (s).
+    speed_loop_rate_hz : float
+        Speed-loop rate (Hz).
+    current_limit_A : float, optional
+        |i_q*| limit (A); default the motor's.
+
+    Returns
+    -------
+    ADRCConfig
+    """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm={algorithm!r} is out of range: choose one of {', '.join(ALGORITHMS)}")
     if b0 is None:
@@ -137,8 +166,25 @@ def section6_servo_config(
     allow_over_rated_speed: bool = False,
     **adrc_options: Any,
 ) -> ServoConfig:
-    """Servo of Section VI: the speed-loop ADRC above plus the dq PI current loop tuned for the
-    nominal ``motor`` (bandwidth ``current_bandwidth_rad_s``)."""
+    """The Section VI servo: :func:`section6_adrc_config` plus the dq PI current loop.
+
+    Parameters
+    ----------
+    algorithm, gain_scale, motor, scaling, iq_unit, current_limit_A
+        As in :func:`section6_adrc_config`.
+    current_bandwidth_rad_s : float
+        Bandwidth of the current loop tuned for the nominal ``motor`` (rad/s).
+    ideal_current_loop : bool
+        Impose the currents (G_i = 1) instead of running the PI.
+    allow_over_rated_speed : bool
+        Accept references above the motor's rated speed.
+    **adrc_options
+        Further keywords of :func:`section6_adrc_config`.
+
+    Returns
+    -------
+    ServoConfig
+    """
     ilim = motor.current_limit_A if current_limit_A is None else current_limit_A
     adrc = section6_adrc_config(algorithm, gain_scale, motor=motor, scaling=scaling, iq_unit=iq_unit,
                                 current_limit_A=ilim, **adrc_options)
@@ -165,8 +211,33 @@ def section6_scenario(
     name: str = "",
     **servo_options: Any,
 ) -> Scenario:
-    """Step 0 -> ``step_rpm`` from rest (reset controller), nominal controller; ``plant_motor``
-    varies the true motor (robustness runs)."""
+    """The Section VI step response: 0 -> ``step_rpm`` from rest with the nominal controller.
+
+    Parameters
+    ----------
+    algorithm, gain_scale
+        As in :func:`section6_adrc_config`.
+    step_rpm : float
+        Step height (r/min).
+    t_step_s : float
+        Step time (s).
+    duration_s : float
+        Simulated time (s).
+    load_torque_N_m : float or callable
+        Load profile (N m).
+    plant_motor : PMSMParams, optional
+        True motor of the plant (robustness runs); default the nominal one.
+    servo : ServoConfig, optional
+        Servo to use instead of :func:`section6_servo_config`.
+    name : str
+        Label of the run.
+    **servo_options
+        Further keywords of :func:`section6_servo_config`.
+
+    Returns
+    -------
+    Scenario
+    """
     if servo is None:
         servo = section6_servo_config(algorithm, gain_scale, **servo_options)
     return Scenario(servo=servo, motor=plant_motor, duration_s=duration_s,

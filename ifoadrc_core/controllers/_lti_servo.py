@@ -23,7 +23,8 @@ class ADRCServo:
 
     Parameters
     ----------
-    controller : an ``ADRCController`` or an ``ADRCConfig`` to build one.
+    controller : ADRCController or ADRCConfig
+        The controller, or the configuration to build one.
     """
 
     LOG_FIELDS = ("u", "z1", "f_hat", "q_hat", "u0")
@@ -35,11 +36,13 @@ class ADRCServo:
         self.reset()
 
     def reset(self) -> None:
+        """Controller at rest, tick counter 0."""
         self.controller.reset()
         self._k = 0
         self._u = 0.0
 
     def reconfigure(self, **changes: Any) -> None:
+        """Apply ``ADRCController.reconfigure(**changes)`` now (bumpless)."""
         self.controller.reconfigure(**changes)
 
     def schedule(self, **changes: Any) -> None:
@@ -47,6 +50,20 @@ class ADRCServo:
         self._pending.update(changes)
 
     def step(self, m: LTIMeasurement, r: float) -> ActuatorCommand:
+        """One sample: pending changes, then ``u = controller.step(r, y)``.
+
+        Parameters
+        ----------
+        m : LTIMeasurement
+            Measured y of this sample.
+        r : float
+            Reference (units of y).
+
+        Returns
+        -------
+        ActuatorCommand
+            The (limited) control u.
+        """
         if self._pending:
             pending, self._pending = self._pending, {}
             self.reconfigure(**pending)
@@ -56,13 +73,17 @@ class ADRCServo:
 
     @property
     def estimates(self) -> dict[str, Any]:
+        """The controller's ``estimates``."""
         return self.controller.estimates
 
     @property
     def diagnostics(self) -> dict[str, Any]:
+        """Tick counter and last u (for a diagnostics topic)."""
         return {"tick": self._k, "u": self._u}
 
     def log_row(self) -> tuple[float, ...]:
+        """The trace row after the last step: the values of ``LOG_FIELDS`` (NaN estimates when
+        ``log_estimates`` is off)."""
         if not self.log_estimates:
             return (self._u, math.nan, math.nan, math.nan, math.nan)
         return (self._u,) + self.controller.signals()

@@ -26,7 +26,25 @@ __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
 
 
 def check_rates(current_loop_rate_hz: float, speed_loop_rate_hz: float) -> int:
-    """Ratio N of the two loop rates; ``ValueError`` unless it is an integer >= 1."""
+    """Ratio N of the two loop rates (current-loop ticks per speed-loop sample).
+
+    Parameters
+    ----------
+    current_loop_rate_hz : float
+        Current-loop (tick) rate (Hz), > 0.
+    speed_loop_rate_hz : float
+        Speed-loop rate (Hz), > 0.
+
+    Returns
+    -------
+    int
+        N = current_loop_rate_hz / speed_loop_rate_hz.
+
+    Raises
+    ------
+    ValueError
+        Unless both rates are positive and N is an integer >= 1.
+    """
     for name, value in (("current_loop_rate_hz", current_loop_rate_hz), ("speed_loop_rate_hz", speed_loop_rate_hz)):
         check_positive(name, value, "a loop rate", unit=" Hz")
     ratio = current_loop_rate_hz / speed_loop_rate_hz
@@ -218,7 +236,27 @@ class SpeedServo:
 
     # ------------------------------------------------------------------ per tick
     def step(self, m: PMSMMeasurement, speed_ref_rpm: float) -> VoltageCommand | CurrentCommand:
-        """One 62.5 µs tick: measurement and speed reference (r/min) -> inverter command."""
+        """One tick (current-loop period): measurement and speed reference -> inverter command.
+
+        Parameters
+        ----------
+        m : PMSMMeasurement
+            Measurement of this tick (filtered speed for the speed loop, dq currents and raw
+            speed for the current loop).
+        speed_ref_rpm : float
+            Speed reference n* (r/min).
+
+        Returns
+        -------
+        VoltageCommand or CurrentCommand
+            dq voltages (V) of the current loop, or the dq current references (A) with
+            ``ideal_current_loop``.
+
+        Raises
+        ------
+        ValueError
+            If |speed_ref_rpm| exceeds the rated speed and ``allow_over_rated_speed`` is off.
+        """
         if self._pending:
             pending, self._pending = self._pending, {}
             self.reconfigure(**pending)
@@ -243,10 +281,12 @@ class SpeedServo:
     # ------------------------------------------------------------------ introspection
     @property
     def tick(self) -> int:
+        """Ticks stepped since :meth:`reset`."""
         return self._k
 
     @property
     def i_q_ref_A(self) -> float:
+        """The q-axis current reference i_q* of the last speed sample (A)."""
         return self._iq_ref
 
     @property
@@ -272,7 +312,13 @@ class SpeedServo:
         }
 
     def log_row(self) -> tuple[float, ...]:
-        """Values of ``LOG_FIELDS`` after the last step."""
+        """The trace row after the last step.
+
+        Returns
+        -------
+        tuple of float
+            The values of ``LOG_FIELDS``.
+        """
         return self._row
 
 

@@ -65,19 +65,35 @@ class LTIPlantTick:
 
     @classmethod
     def from_params(cls, params: LTIPlantParams, disturbance: float | Callable[[float], float] = 0.0) -> "LTIPlantTick":
+        """A fresh ``LTIPlant(params)`` with the per-tick protocol.
+
+        Parameters
+        ----------
+        params : LTIPlantParams
+            The plant.
+        disturbance : float or callable
+            d(t) (see the class parameters).
+
+        Returns
+        -------
+        LTIPlantTick
+        """
         return cls(LTIPlant(params), disturbance)
 
     def reset(self) -> None:
+        """Plant at its initial state, tick counter 0."""
         self.plant.reset()
         self._k = 0
         self._u = 0.0
 
     @property
     def tick(self) -> int:
+        """Samples stepped since :meth:`reset`."""
         return self._k
 
     @property
     def t_s(self) -> float:
+        """Time of the current sample (s)."""
         return self._k * self.ts_s
 
     def reconfigure(self, **changes: Any) -> None:
@@ -88,9 +104,17 @@ class LTIPlantTick:
         self._set_d(changes["disturbance"])
 
     def measure(self) -> LTIMeasurement:
+        """The measurement y_k of the current sample (with an output disturbance if configured)."""
         return LTIMeasurement(self._k * self.ts_s, self.plant.output)
 
     def step(self, command: ActuatorCommand | None) -> None:
+        """Advance one sample with u held (ZOH, ``eq_53_`` exact).
+
+        Parameters
+        ----------
+        command : ActuatorCommand or None
+            u_k; ``None`` applies u = 0 (the safe command).
+        """
         u = 0.0 if command is None else command.u
         fn = self._d_fn
         # input side: d_k held with u_k; output side: d is the output disturbance of sample k+1
@@ -100,6 +124,7 @@ class LTIPlantTick:
         self._k += 1
 
     def log_row(self) -> tuple[float, float, float]:
+        """The trace row: the values of ``LOG_FIELDS`` (true y, applied u, disturbance) at this sample."""
         fn = self._d_fn
         d = fn(self._k * self.ts_s) if fn is not None else self._d_const
         return (self.plant.state[0], self._u, d)

@@ -137,8 +137,19 @@ def speed_loop_plant(
 
         G(s) = K_1 K_v C_m / ((T_i s + 1)(J s + B)),   C_m = 1.5 p ψ_f
 
-    Returns ``(num, den)`` with den monic, highest power first. ``iq_unit="pu"`` multiplies the
-    numerator by 1/K_2 (input i_qr in per unit of ``scaling.current_base_A``).
+    Parameters
+    ----------
+    motor : PMSMParams
+        The motor (C_m from ψ_f and p; J; B).
+    scaling : SpeedLoopScaling
+        K_1 and T_i (default: the paper's factors).
+    iq_unit : {"A", "pu"}
+        Input in amperes, or in per unit of ``scaling.current_base_A`` (the numerator times 1/K_2).
+
+    Returns
+    -------
+    (num, den) : tuple of list of float
+        Coefficients, highest power first, den monic; output n_r (per unit of speed).
     """
     kt = motor.torque_constant_N_m_per_A
     ti = scaling.speed_filter_tc_s
@@ -150,7 +161,18 @@ def speed_loop_plant(
 def speed_loop_b0(
     motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = _PAPER_SCALING, iq_unit: str = "A"
 ) -> float:
-    """b0 of the speed-loop ADRC: the high-frequency gain (numerator) of :func:`speed_loop_plant`."""
+    """b0 of the speed-loop ADRC: the high-frequency gain (numerator) of :func:`speed_loop_plant`.
+
+    Parameters
+    ----------
+    motor, scaling, iq_unit
+        As in :func:`speed_loop_plant`.
+
+    Returns
+    -------
+    float
+        b0 (per unit of speed per unit of i_q* per s^2).
+    """
     return speed_loop_plant(motor, scaling, iq_unit)[0][0]
 
 
@@ -165,7 +187,21 @@ def _unit_factor(iq_unit: str, scaling: SpeedLoopScaling) -> float:
 def load_motor_yaml(path: str | Path, base: PMSMParams = MOTOR_60ST_M00630C) -> PMSMParams:
     """Load a motor from YAML: a mapping ``motor: {field: value}`` (or the fields at top level).
 
-    Fields not given keep the values of ``base``; unknown fields raise ``ValueError``.
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+    base : PMSMParams
+        Values of the fields the file does not give.
+
+    Returns
+    -------
+    PMSMParams
+
+    Raises
+    ------
+    ValueError
+        For unknown fields, a file that is not a mapping, or values out of range.
     """
     import yaml  # PyYAML is needed only to read motor files: the numeric core imports without it
 

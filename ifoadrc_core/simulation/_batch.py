@@ -28,6 +28,20 @@ def run_batch(scenarios: Sequence[Scenario], *, processes: int = 1, vectorize: b
     deterministic). ``vectorize=True`` runs them together as numpy arrays
     (``run_batch_vectorized``: equal to single runs to rounding; the scenarios must be eligible,
     see ``vectorizable``, else ``ValueError`` names the reason).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs.
+    processes : int
+        Worker processes (>= 1).
+    vectorize : bool
+        Run them together with ``run_batch_vectorized``.
+
+    Returns
+    -------
+    list of Trace
+        One trace per scenario, in the input order.
     """
     scenarios = list(scenarios)
     if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:

@@ -34,6 +34,15 @@ class ScheduledChange:
     through ``plant.reconfigure(**changes)``, controller changes through
     ``controller.schedule(**changes)`` (taking effect at the start of that tick's step) or
     ``controller.reconfigure(**changes)``.
+
+    Parameters
+    ----------
+    t_s : float
+        Time of the change (s), >= 0.
+    target : {"plant", "controller"}
+        What changes.
+    changes : mapping
+        Parameter names and new values (names of the target's ``reconfigure``).
     """
 
     t_s: float
@@ -62,6 +71,7 @@ class Trace:
 
     @property
     def columns(self) -> list[str]:
+        """Names of the data columns (``t_s`` excluded)."""
         return list(self.data)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -192,6 +202,13 @@ def simulate(
     duration_s : simulated time; the run has round(duration_s / ts) ticks.
     changes : :class:`ScheduledChange` list.
     log_every : keep every n-th tick in the trace.
+    meta : extra entries of ``Trace.meta``.
+
+    Returns
+    -------
+    Trace
+        ``t_s`` and the columns ``reference``, the plant's and controller's
+        ``LOG_FIELDS``, one row per kept tick.
 
     The caller resets plant and controller when a run must start from rest (``run_scenario``
     does).

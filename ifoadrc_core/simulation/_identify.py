@@ -45,13 +45,38 @@ class PlantFit:
     fit_error: float = 0.0
 
     def coefficient_errors(self, reference: tuple) -> dict[str, float]:
-        """Relative error of each coefficient against ``reference`` = (num, den)."""
+        """Relative error of each coefficient against a reference plant.
+
+        Parameters
+        ----------
+        reference : (num, den)
+            ``((b,), (1, a_1, a_0))``, e.g. ``presets.PAPER_SPEED_LOOP_PLANT`` (``eq_45``).
+
+        Returns
+        -------
+        dict
+            ``{"b": ..., "a1": ..., "a0": ...}``: fitted / reference - 1.
+        """
         (b_ref,), (_, a1_ref, a0_ref) = reference
         return {"b": self.num[0] / b_ref - 1.0, "a1": self.den[1] / a1_ref - 1.0, "a0": self.den[2] / a0_ref - 1.0}
 
 
 def fit_second_order(w_rad_s: np.ndarray, h: np.ndarray, iterations: int = 8) -> tuple[float, float, float]:
-    """(b, a_1, a_0) of b/(s² + a_1 s + a_0) fitted to h(jω) (Sanathanan-Koerner)."""
+    """Fit ``b/(s^2 + a_1 s + a_0)`` to a frequency response (Sanathanan-Koerner iterations).
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    h : ndarray, complex
+        Response h(jw) at ``w_rad_s``.
+    iterations : int
+        Reweighting iterations.
+
+    Returns
+    -------
+    (b, a_1, a_0) : tuple of float
+    """
     s = 1j * np.asarray(w_rad_s, dtype=float)
     h = np.asarray(h, dtype=complex)
     weight = np.ones_like(s.real)
@@ -101,6 +126,13 @@ def identify_speed_loop_plant(
     amplitude_A : peak of each multisine line (A); period_s : multisine period (lowest line
         2π/period_s); settle_s : discarded transient; w_band_rad_s, lines : excited band and
         number of log-spaced lines.
+    current_loop_rate_hz, speed_loop_rate_hz : tick and speed-loop rates (Hz).
+    computation_delay : one-sample inverter delay of the plant.
+
+    Returns
+    -------
+    PlantFit
+        Fitted num/den (highest power first), the measured and the fitted response.
     """
     div = check_rates(current_loop_rate_hz, speed_loop_rate_hz)
     ts = 1.0 / current_loop_rate_hz

@@ -100,7 +100,18 @@ class Sum:
 
 
 def as_profile(value: ProfileLike) -> Callable[[float], float]:
-    """A number becomes :class:`Constant`; a callable is returned as is."""
+    """A profile from a number or a callable.
+
+    Parameters
+    ----------
+    value : float or callable
+        A number (finite) becomes :class:`Constant`; a callable ``f(t_s)`` is returned as is.
+
+    Returns
+    -------
+    callable
+        ``f(t_s) -> float``.
+    """
     if callable(value):
         return value
     return Constant(check_finite("value", value))

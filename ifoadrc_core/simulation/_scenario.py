@@ -67,26 +67,57 @@ class Scenario:
             check_rated_speed("speed_ref_rpm", worst, self.servo.rated_speed_rpm, False)
 
     def build_plant(self) -> PMSM:
-        """Fresh, reset plant (the true motor)."""
+        """Fresh, reset plant (the true motor).
+
+        Returns
+        -------
+        PMSM
+        """
         motor = self.motor or MOTOR_60ST_M00630C
         sensors = self.sensors or SensorParams(speed_filter_tc_s=self.servo.scaling.speed_filter_tc_s)
         return PMSM(motor, sensors, self.servo.ts_s, load_torque=self.load_torque_N_m,
                     computation_delay=self.computation_delay, initial_speed_rpm=self.initial_speed_rpm)
 
     def build(self) -> tuple[PMSM, SpeedServo]:
-        """Fresh, reset plant and servo."""
+        """Fresh, reset plant and servo.
+
+        Returns
+        -------
+        (PMSM, SpeedServo)
+        """
         plant = self.build_plant()
         ctrl = SpeedServo(self.servo, self.speed_controller_factory() if self.speed_controller_factory else None,
                           log_estimates=self.log_estimates)
         return plant, ctrl
 
     def with_(self, **changes: Any) -> "Scenario":
-        """Copy with fields replaced."""
+        """Copy with fields replaced.
+
+        Parameters
+        ----------
+        **changes
+            Field names and new values.
+
+        Returns
+        -------
+        Scenario
+        """
         return replace(self, **changes)
 
 
 def run_scenario(scenario: Scenario) -> Trace:
-    """Run one scenario from reset plant and controller."""
+    """Run one scenario from reset plant and controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+
+    Returns
+    -------
+    Trace
+        The run's trace (``meta["name"]`` = ``scenario.name``).
+    """
     plant, ctrl = scenario.build()
     return simulate(plant, ctrl, scenario.speed_ref_rpm, scenario.duration_s, changes=scenario.changes,
                     log_every=scenario.log_every, meta={"name": scenario.name})

@@ -27,7 +27,18 @@ __all__ = ["vectorizable", "run_batch_vectorized"]
 
 
 def vectorizable(scenarios: Sequence[Scenario]) -> str | None:
-    """``None`` if the scenarios can run vectorized, else the reason why not."""
+    """Whether :func:`run_batch_vectorized` can run the scenarios (see the module docstring).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs.
+
+    Returns
+    -------
+    str or None
+        ``None`` if they can, else the reason why not.
+    """
     if not scenarios:
         return "no scenarios"
     s0 = scenarios[0]
@@ -53,7 +64,23 @@ def vectorizable(scenarios: Sequence[Scenario]) -> str | None:
 
 
 def run_batch_vectorized(scenarios: Sequence[Scenario]) -> list[Trace]:
-    """Run eligible scenarios (see :func:`vectorizable`) together; one ``Trace`` each."""
+    """Run eligible scenarios (see :func:`vectorizable`) together as numpy arrays.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        Eligible runs.
+
+    Returns
+    -------
+    list of Trace
+        One trace per scenario, equal to ``run_scenario`` to rounding.
+
+    Raises
+    ------
+    ValueError
+        Naming the reason when the scenarios are not eligible.
+    """
     scenarios = list(scenarios)
     why = vectorizable(scenarios)
     if why is not None:
