@@ -45,6 +45,18 @@ def controller_network(cfg: ADRCConfig, closed: bool) -> tuple[LinearNetwork, li
 
     ``closed=False``: external inputs ``[r, y, u, dr...]`` (u = the applied input fed to the ESO);
     ``closed=True``: inputs ``[r, y, dr...]`` and the ESO is fed the command itself (unsaturated).
+
+    Parameters
+    ----------
+    cfg : ADRCConfig
+        The controller.
+    closed : bool
+        Feed the ESO the command (True) or an external applied u (False).
+
+    Returns
+    -------
+    (LinearNetwork, list of dict)
+        The diagram and the output expressions ``[u_cmd, z_1..z_{n+1}, q_hat, u0]``.
     """
     e = cfg.eso
     drn = _dr_names(cfg)

@@ -17,7 +17,20 @@ DERIVATIVES = ("z1", "observer")
 
 
 def pd_gains(kip: float, kid_s: float) -> tuple[float, tuple[float]]:
-    """``(kp, kd)`` of ``C_pd(s) = K_ip (1 + K_id s)`` (``eq_13`` with m = 2; K_id in seconds)."""
+    """Gains of the PD ``C_pd(s) = K_ip (1 + K_id s)`` (``eq_13`` with m = 2).
+
+    Parameters
+    ----------
+    kip : float
+        K_ip.
+    kid_s : float
+        K_id (s).
+
+    Returns
+    -------
+    (kp, kd) : (float, tuple of float)
+        ``kp = K_ip``, ``kd = (K_ip K_id,)`` for :class:`ADRCConfig`.
+    """
     return float(kip), (float(kip) * float(kid_s),)
 
 
@@ -95,7 +108,23 @@ class ADRCConfig:
     def replace(self, **changes: Any) -> "ADRCConfig":
         """Copy with changes; observer fields (``ESOConfig`` names, e.g. ``omega_o_rad_s``, ``kind``,
         ``gamma``, ``method``, ``order``) and controller fields may be mixed. Changing ``kind`` to
-        ``"io"`` drops gamma; giving ``omega_o_rad_s`` drops explicit gains and vice versa."""
+        ``"io"`` drops gamma; giving ``omega_o_rad_s`` drops explicit gains and vice versa.
+
+        Parameters
+        ----------
+        **changes
+            Field names of ``ESOConfig`` or ``ADRCConfig`` and new values.
+
+        Returns
+        -------
+        ADRCConfig
+            The validated copy.
+
+        Raises
+        ------
+        ValueError
+            For an unknown name or a value out of range.
+        """
         eso_names = {f.name for f in fields(ESOConfig)}
         own = {f.name for f in fields(ADRCConfig)} - {"eso"}
         unknown = sorted(set(changes) - eso_names - own - {"eso"})
@@ -123,7 +152,17 @@ class ADRCConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "ADRCConfig":
-        """Build from a flat or nested (``eso: {...}``) mapping, e.g. a YAML document."""
+        """Build from a flat or nested (``eso: {...}``) mapping, e.g. a YAML document.
+
+        Parameters
+        ----------
+        d : mapping
+            ``ESOConfig`` and ``ADRCConfig`` field names and values (lists become tuples).
+
+        Returns
+        -------
+        ADRCConfig
+        """
         d = dict(d)
         eso_names = {f.name for f in fields(ESOConfig)}
         eso_d = dict(d.pop("eso", {}))

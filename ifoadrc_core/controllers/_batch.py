@@ -242,7 +242,22 @@ class BatchADRC:
         return self._u.copy()
 
     def step(self, r: np.ndarray, y: np.ndarray, dr: np.ndarray | None = None) -> np.ndarray:
-        """One sample of every scenario: references r (S,), measurements y (S,) -> applied u (S,)."""
+        """One sample of every configuration.
+
+        Parameters
+        ----------
+        r : ndarray, shape (S,) or scalar
+            References.
+        y : ndarray, shape (S,)
+            Measurements.
+        dr : ndarray, optional
+            Reference derivatives, one row per derivative input.
+
+        Returns
+        -------
+        ndarray, shape (S,)
+            The applied (limited) u.
+        """
         S = self.S
         r = np.broadcast_to(np.asarray(r, dtype=float), (S,))
         y = np.asarray(y, dtype=float)

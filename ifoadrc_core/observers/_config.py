@@ -32,7 +32,20 @@ REALIZATIONS = ("faithful", "integral")
 
 
 def binomial_gains(n: int, omega_o_rad_s: float) -> tuple[float, ...]:
-    """``(beta_1, ..., beta_{n+1})`` with ``beta_i = C(n+1, i) omega_o^i`` (all poles at omega_o)."""
+    """Bandwidth gains ``beta_i = C(n+1, i) omega_o^i`` (all observer poles at -omega_o).
+
+    Parameters
+    ----------
+    n : int
+        Observer order (n + 1 states).
+    omega_o_rad_s : float
+        Observer bandwidth (rad/s).
+
+    Returns
+    -------
+    tuple of float
+        ``(beta_1, ..., beta_{n+1})``.
+    """
     return tuple(math.comb(n + 1, i) * float(omega_o_rad_s) ** i for i in range(1, n + 2))
 
 

@@ -37,13 +37,38 @@ def _discretize_cached(r: float, ts_s: float, method: str, order: int | None,
 
 
 def fractional_ss(cfg: ESOConfig, r: float) -> SS:
-    """Realization ``(A, B, C, D)`` of the configured discretization of ``s^r``."""
+    """Realization of the configured discretization of ``s^r``.
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+        Method, order, options and sampling period of the discretization.
+    r : float
+        Order of ``s^r``.
+
+    Returns
+    -------
+    SS
+        ``(A, B, C, D)`` (a copy; the discretizations are cached).
+    """
     ss, _ = _discretize_cached(float(r), cfg.ts_s, cfg.method, cfg.order, cfg.fractional_options)
     return tuple(m.copy() for m in ss)  # type: ignore[return-value]
 
 
 def integer_ss(cfg: ESOConfig, k: int) -> SS:
-    """Realization of the integer operator ``s^k`` by the configured integer rule (``bdf2`` default)."""
+    """Realization of the integer operator ``s^k`` by the configured integer rule.
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+        ``fractional_options["integer_rule"]`` (default ``"bdf2"``) and the sampling period.
+    k : int
+        Integer order (negative: integrators, poles at z = 1).
+
+    Returns
+    -------
+    SS
+    """
     opts = tuple((key, v) for key, v in cfg.fractional_options if key == "integer_rule")
     ss, _ = _discretize_cached(float(k), cfg.ts_s, "irid", 7, opts)
     return tuple(m.copy() for m in ss)  # type: ignore[return-value]
@@ -86,7 +111,20 @@ def _zoh_io(cfg: ESOConfig) -> SS:
 def add_eso(net: LinearNetwork, cfg: ESOConfig, u: str = "u", y: str = "y") -> dict[str, Any]:
     """Add the observer of ``cfg`` to ``net`` (inputs ``u``, ``y`` must be signals of ``net``).
 
-    Returns ``{"z": [names of z_1..z_{n+1}], "q": "q" (IFO: q_hat = q_gamma - q_chi) or None}``.
+    Parameters
+    ----------
+    net : LinearNetwork
+        The block diagram (it receives rows ``row1..row{n+1}`` and, for IFO, the ``s_gamma`` and
+        ``s_chi`` blocks).
+    cfg : ESOConfig
+        The observer.
+    u, y : str
+        Names of the input and measurement signals in ``net``.
+
+    Returns
+    -------
+    dict
+        ``{"z": [names of z_1..z_{n+1}], "q": "q" (IFO: q_hat = q_gamma - q_chi) or None}``.
     """
     n = cfg.n
     z = [f"z{i}" for i in range(1, n + 2)]
@@ -133,9 +171,21 @@ def _q_expr(names: dict[str, Any]) -> dict[str, float]:
 
 
 def continuous_freqresp(cfg: ESOConfig, w_rad_s: np.ndarray) -> np.ndarray:
-    """Continuous-time response of the observer law at ``s = j w``: array (n+2, 2, N) of
-    ``[Z_1..Z_{n+1}, Q_hat] / [U, Y]`` (Q_hat = 0 for IO/FO), from the equations in the module
-    docstring solved per frequency."""
+    """Continuous-time response of the observer law at ``s = j w``, solved per frequency.
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+        The observer (its discretization settings are not used).
+    w_rad_s : ndarray
+        Frequencies (rad/s), > 0.
+
+    Returns
+    -------
+    ndarray, complex, shape (n+2, 2, N)
+        ``[Z_1..Z_{n+1}, Q_hat] / [U, Y]`` (Q_hat = 0 for IO/FO), frequency last
+        (the ``statespace.ss_freqresp`` convention).
+    """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     n, rho = cfg.n, cfg.rho
     sr = (1j * w) ** rho if cfg.kind == "io" else w ** rho * np.exp(0.5j * np.pi * rho)
@@ -187,25 +237,78 @@ class DiscreteESO:
         self.x[:] = 0.0
 
     def estimate(self, u: float, y: float) -> np.ndarray:
-        """``[z_1, ..., z_{n+1}, q_hat]`` of the current sample for input u[k] and measurement y[k]."""
+        """Estimates of the current sample.
+
+        Parameters
+        ----------
+        u : float
+            Applied input u[k].
+        y : float
+            Measurement y[k].
+
+        Returns
+        -------
+        ndarray, shape (n+2,)
+            ``[z_1, ..., z_{n+1}, q_hat]``.
+        """
         return self._C @ self.x + self._D[:, 0] * u + self._D[:, 1] * y
 
     def update(self, u: float, y: float) -> None:
-        """Advance one sample with the applied input u[k] and the measurement y[k]."""
+        """Advance one sample.
+
+        Parameters
+        ----------
+        u : float
+            Applied input u[k].
+        y : float
+            Measurement y[k].
+        """
         self.x = self._A @ self.x + self._B[:, 0] * u + self._B[:, 1] * y
 
     def step(self, u: float, y: float) -> np.ndarray:
-        """``estimate(u, y)`` then ``update(u, y)``; returns the estimate of this sample."""
+        """``estimate(u, y)`` then ``update(u, y)``.
+
+        Parameters
+        ----------
+        u, y : float
+            Applied input and measurement of this sample.
+
+        Returns
+        -------
+        ndarray, shape (n+2,)
+            The estimate of this sample.
+        """
         out = self.estimate(u, y)
         self.update(u, y)
         return out
 
     def freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
-        """Discrete response at ``z = exp(j w ts)``: array (n+2, 2, N) of ``[z; q_hat] / [u; y]``."""
+        """Discrete response at ``z = exp(j w ts)``.
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ndarray, complex, shape (n+2, 2, N)
+            ``[z; q_hat] / [u; y]``.
+        """
         return ss_freqresp(self.ss, w_rad_s, self.config.ts_s)
 
     def continuous_freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
-        """The continuous-time law's response (see :func:`continuous_freqresp`)."""
+        """The continuous-time law's response (see :func:`continuous_freqresp`).
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ndarray, complex, shape (n+2, 2, N)
+        """
         return continuous_freqresp(self.config, w_rad_s)
 
     @property
@@ -215,5 +318,14 @@ class DiscreteESO:
 
 
 def make_observer(cfg: ESOConfig) -> DiscreteESO:
-    """Build the discrete observer of ``cfg``."""
+    """Build the discrete observer of ``cfg``.
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+
+    Returns
+    -------
+    DiscreteESO
+    """
     return DiscreteESO(cfg)

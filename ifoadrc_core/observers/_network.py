@@ -59,7 +59,13 @@ class Structured:
     block_names: tuple[str, ...]
 
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(Kx, Ke, Px, Pe)``: ``v = Kx (Cb x) + Ke e``, ``o = Px (Cb x) + Pe e``."""
+        """The wiring gains with the algebraic loops solved.
+
+        Returns
+        -------
+        (Kx, Ke, Px, Pe) : tuple of ndarray
+            ``v = Kx (Cb x) + Ke e`` (block inputs), ``o = Px (Cb x) + Pe e`` (outputs).
+        """
         G = _loop_inverse(self.Db, self.M)
         Kx = self.M @ G
         Ke = Kx @ self.Db @ self.N + self.N
@@ -68,7 +74,13 @@ class Structured:
         return Kx, Ke, Px, Pe
 
     def compose(self) -> SS:
-        """The single state space ``(A, B, C, D)`` of the network."""
+        """The single state space of the network.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(A, B, C, D)``: inputs the network's external inputs, outputs the chosen outputs.
+        """
         Kx, Ke, Px, Pe = self.gains()
         return self.Ab + self.Bb @ Kx @ self.Cb, self.Bb @ Ke, Px @ self.Cb, Pe
 
@@ -110,7 +122,24 @@ class LinearNetwork:
         self._signals: dict[str, tuple[int, int]] = {}  # block output -> (block index, port)
 
     def add(self, name: str, ss: SS, inputs: Sequence[Expr], outputs: Sequence[str]) -> None:
-        """Add block ``name`` with realization ``ss``, input expressions and output signal names."""
+        """Add a block.
+
+        Parameters
+        ----------
+        name : str
+            Block name.
+        ss : SS
+            Its discrete realization (p inputs, q outputs).
+        inputs : sequence of dict
+            p expressions ``{signal: coefficient}`` driving its inputs.
+        outputs : sequence of str
+            q names of its output signals (new, unique).
+
+        Raises
+        ------
+        ValueError
+            On a size mismatch or a signal defined twice.
+        """
         A, B, C, D = as_ss(ss)
         if len(inputs) != B.shape[1] or len(outputs) != C.shape[0]:
             raise ValueError(f"block {name!r}: {len(inputs)} inputs / {len(outputs)} outputs do not match "
@@ -139,7 +168,18 @@ class LinearNetwork:
         return mw, ne
 
     def structured(self, outputs: Sequence[Expr]) -> Structured:
-        """Factors ``Ab, Bb, Cb, Db`` (blocks) and ``M, N, P, Q`` (wiring) for ``outputs``."""
+        """The factors of the network (see the module docstring).
+
+        Parameters
+        ----------
+        outputs : sequence of dict
+            Output expressions ``{signal: coefficient}``.
+
+        Returns
+        -------
+        Structured
+            ``Ab, Bb, Cb, Db`` (blocks) and ``M, N, P, Q`` (wiring).
+        """
         sig = self.signals
         w_index = {s: i for i, s in enumerate(sig)}
         nx = sum(b.ss[0].shape[0] for b in self._blocks)
@@ -167,5 +207,16 @@ class LinearNetwork:
                           tuple(b.name for b in self._blocks))
 
     def compose(self, outputs: Sequence[Expr]) -> SS:
-        """One state space ``(A, B, C, D)``: inputs ``self.inputs``, the given ``outputs``."""
+        """One state space of the whole diagram.
+
+        Parameters
+        ----------
+        outputs : sequence of dict
+            Output expressions ``{signal: coefficient}``.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(A, B, C, D)``: inputs ``self.inputs``, the given outputs.
+        """
         return self.structured(outputs).compose()
