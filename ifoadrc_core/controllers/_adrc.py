@@ -171,19 +171,48 @@ class ADRCController:
 
     # ------------------------------------------------------------------ the sample
     def step(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:  # noqa: F811
-        """One sample: reference r, measurement y (and optionally the reference derivatives
-        ``dr = (r^(1), ..., r^(p), r^(top))``) -> applied command u.
+        """One sample: ``u = clip(u_cmd + fade)``, then the state update with that u.
 
-        (Replaced per instance by the kernel's fast path; this body runs only while a
-        reconfiguration is pending.)
+        Parameters
+        ----------
+        r : float
+            Reference (units of y).
+        y : float
+            Measurement (units of y).
+        dr : sequence of float, optional
+            Reference derivatives ``(r^(1), ..., r^(p), r^(top))``; zeros if not given.
+
+        Returns
+        -------
+        float
+            The applied (limited) command u.
+
+        Notes
+        -----
+        Replaced per instance by the kernel's step; this body runs only while a
+        reconfiguration is pending.
         """
         dr = self._switch(r, y, dr)
         self.step = self._kernel.step
         return self.step(r, y, dr)
 
     def output(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:
-        """The command of this sample, ``clip(u_cmd + fade)``, without advancing (motulator's
-        ``compute_output``); follow it with :meth:`update` and the input really applied."""
+        """The command of this sample, ``clip(u_cmd + fade)``, without advancing the state.
+
+        Follow it with :meth:`update` and the input really applied (output/update split).
+
+        Parameters
+        ----------
+        r, y : float
+            Reference and measurement (units of y).
+        dr : sequence of float, optional
+            Reference derivatives (see :meth:`step`).
+
+        Returns
+        -------
+        float
+            The command u.
+        """
         if self._pending is not None:
             dr = self._switch(r, y, dr)
             self.step = self._kernel.step
@@ -193,8 +222,19 @@ class ADRCController:
         return u
 
     def update(self, u_applied: float) -> None:
-        """Advance one sample with the input really applied (after limits elsewhere): the ESO is
-        fed ``u_applied``. Uses the r, y (and dr) of the preceding :meth:`output` call."""
+        """Advance one sample with the input really applied; the ESO is fed ``u_applied``.
+
+        Parameters
+        ----------
+        u_applied : float
+            The input the plant received (after limits elsewhere). The r, y (and dr) are those
+            of the preceding :meth:`output` call.
+
+        Raises
+        ------
+        ValueError
+            If :meth:`output` was not called first in this sample.
+        """
         if self._pending_output is None:
             raise ValueError("update() is out of order: call output(r, y) first in this sample")
         r, y, dr = self._pending_output
@@ -224,8 +264,12 @@ class ADRCController:
                 "u": float(self._kernel.record()[self._K])}
 
     def signals(self) -> tuple[float, float, float, float]:
-        """``(z_1, f_hat, q_hat, u0)`` of :attr:`estimates` without building the dict and arrays:
-        what a trace logs every sample."""
+        """The logged signals of the last sample (without building the dict of :attr:`estimates`).
+
+        Returns
+        -------
+        (z_1, f_hat, q_hat, u0) : tuple of float
+        """
         out = self._observer_outputs().tolist()
         return out[0], out[-3], out[-2], out[-1]
 
@@ -235,8 +279,14 @@ class ADRCController:
         return self._real.est.dot(np.asarray(self._kernel.record(), dtype=float))
 
     def realization(self) -> SS:
-        """``(A, B, C, D)`` of the update: inputs ``[r, y, u_applied, dr...]``, outputs
-        ``[u_cmd, z_1..z_{n+1}, q_hat, u0]`` (u_cmd row evaluated with the given u)."""
+        """The realization of the update.
+
+        Returns
+        -------
+        SS
+            ``(A, B, C, D)`` with inputs ``[r, y, u_applied, dr...]`` and outputs
+            ``[u_cmd, z_1..z_{n+1}, q_hat, u0]`` (copies).
+        """
         r = self._real
         return r.A.copy(), r.B.copy(), r.C.copy(), r.D.copy()
 
@@ -246,6 +296,16 @@ class ADRCController:
         ``feedforward=True`` appends the reference-derivative inputs ``dr`` (``r^(1)..r^(p)``,
         ``r^(top)``); ``r^(top)`` enters u0 with gain 1, so with ``kp = 0`` and ``kd = 0`` it is the
         loop input u0 itself (the paper's ``Y/U0`` analyses, ``eq_57_``, ``eq_60``).
+
+        Parameters
+        ----------
+        feedforward : bool
+            Append the reference-derivative inputs.
+
+        Returns
+        -------
+        SS
+            Inputs ``[r, y]`` (``[r, y, dr...]``), output u (copies).
         """
         if feedforward:
             return tuple(m.copy() for m in self._real.linear_ff)  # type: ignore[return-value]

@@ -91,7 +91,19 @@ class CurrentLoopConfig:
 
     @classmethod
     def from_motor(cls, motor: PMSMParams, **options: object) -> "CurrentLoopConfig":
-        """Tune for ``motor`` (nominal values; limits U_dc/√3 and ``motor.current_limit_A``)."""
+        """Tune for ``motor`` (nominal values; limits U_dc/√3 and ``motor.current_limit_A``).
+
+        Parameters
+        ----------
+        motor : PMSMParams
+            Nominal motor.
+        **options
+            Further ``CurrentLoopConfig`` fields (``ts_s``, ``bandwidth_rad_s``, ...).
+
+        Returns
+        -------
+        CurrentLoopConfig
+        """
         base = dict(rs_ohm=motor.rs_ohm, ld_H=motor.ld_H, lq_H=motor.lq_H, psi_f_Wb=motor.psi_f_Wb,
                     pole_pairs=motor.pole_pairs, voltage_limit_V=motor.voltage_limit_V,
                     current_limit_A=motor.current_limit_A)
@@ -144,8 +156,22 @@ class CurrentController:
         self._build()
 
     def step(self, i_d_ref: float, i_q_ref: float, i_d: float, i_q: float, omega_e: float) -> tuple[float, float]:
-        """One period: references and measured dq currents (A), electrical speed ω_e (rad/s) ->
-        the limited dq voltage (V)."""
+        """One period of the dq PI with decoupling and voltage limit.
+
+        Parameters
+        ----------
+        i_d_ref, i_q_ref : float
+            Current references (A).
+        i_d, i_q : float
+            Measured dq currents (A).
+        omega_e : float
+            Electrical speed ω_e (rad/s).
+
+        Returns
+        -------
+        (u_d, u_q) : tuple of float
+            The limited dq voltage (V).
+        """
         imax = self._imax
         if i_d_ref or i_q_ref > imax or i_q_ref < -imax:
             i_d_ref = imax if i_d_ref > imax else (-imax if i_d_ref < -imax else i_d_ref)
@@ -192,6 +218,24 @@ def current_loop_response(
 
     ``plant`` gives the true R, L (default: the nominal values of ``config``); d = 1 with the
     one-sample computation delay. Exact decoupling is assumed (the locked rotor is exact).
+
+    Parameters
+    ----------
+    config : CurrentLoopConfig
+        The PI (gains, ts).
+    w_rad_s : float or ndarray
+        Frequencies (rad/s).
+    plant : PMSMParams, optional
+        True R, L.
+    axis : {"d", "q"}
+        The axis.
+    computation_delay : bool
+        One-sample delay (d = 1).
+
+    Returns
+    -------
+    ndarray, complex
+        T at ``w_rad_s``.
     """
     if axis not in ("d", "q"):
         raise ValueError(f"axis={axis!r} is not allowed: choose 'd' or 'q'")
@@ -211,7 +255,18 @@ def current_loop_response(
 
 def current_loop_bandwidth(config: CurrentLoopConfig, plant: PMSMParams | None = None, *,
                            axis: str = "q", computation_delay: bool = False) -> float:
-    """-3 dB bandwidth (rad/s) of :func:`current_loop_response` (first crossing of 1/√2)."""
+    """-3 dB bandwidth of :func:`current_loop_response` (first crossing of 1/√2).
+
+    Parameters
+    ----------
+    config, plant, axis, computation_delay
+        As in :func:`current_loop_response`.
+
+    Returns
+    -------
+    float
+        Bandwidth (rad/s).
+    """
     def f(w: float) -> float:
         g = current_loop_response(config, w, plant, axis=axis, computation_delay=computation_delay)[0]
         return abs(g) - 2 ** -0.5

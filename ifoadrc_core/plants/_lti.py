@@ -65,7 +65,13 @@ class LTIPlantParams:
         return len(self.a)
 
     def continuous_ss(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C, D)`` of the continuous plant in the states (y, ..., y^(m-1)), input u."""
+        """The continuous plant as a state space.
+
+        Returns
+        -------
+        tuple of ndarray
+            ``(A, B, C, D)`` in the states (y, ..., y^(m-1)), input u, output y.
+        """
         m = self.m
         A = np.zeros((m, m))
         A[:-1, 1:] = np.eye(m - 1)
@@ -77,13 +83,34 @@ class LTIPlantParams:
         return A, B, C, np.zeros((1, 1))
 
     def freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
-        """Continuous ``G(j w)``."""
+        """Continuous ``G(j w) = b / ((jw)^m + ... + a_0)``.
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ndarray, complex
+        """
         s = 1j * np.asarray(w_rad_s, dtype=float)
         return self.b / (s ** self.m + sum(a * s ** i for i, a in enumerate(self.a)))
 
 
 def zoh_matrices(p: LTIPlantParams) -> tuple[np.ndarray, np.ndarray]:
-    """``(Phi, Gamma)``: exact ZOH of the plant, ``x[k+1] = Phi x + Gamma v``, v = b u + d_in held."""
+    """Exact ZOH discretization of the plant.
+
+    Parameters
+    ----------
+    p : LTIPlantParams
+        The plant and its sample period.
+
+    Returns
+    -------
+    (Phi, Gamma) : tuple of ndarray
+        ``x[k+1] = Phi x + Gamma v`` with ``v = b u + d_in`` held over the sample.
+    """
     A, _, _, _ = p.continuous_ss()
     m = p.m
     big = np.zeros((m + 1, m + 1))
@@ -157,10 +184,22 @@ class LTIPlant:
         return y
 
     def step(self, u: float, d: float = 0.0) -> float:
-        """Advance one sample with u_k held; returns y_{k+1}.
+        """Advance one sample with u_k held.
 
         Input side: d_k (plus ``disturbance(t_k)``) is held with u_k. Output side: d is the output
         disturbance of the new sample k+1 (``disturbance(t_{k+1})`` is added by ``output``).
+
+        Parameters
+        ----------
+        u : float
+            Input u_k.
+        d : float
+            Disturbance (units of y / s^m on the input side, of y on the output side).
+
+        Returns
+        -------
+        float
+            y_{k+1}.
         """
         if self._out:
             v = self._b * u
@@ -174,7 +213,20 @@ class LTIPlant:
         return self.output
 
     def simulate(self, u: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
-        """Outputs y_1..y_N for the input sequence u_0..u_{N-1} (continues the state)."""
+        """Step through an input sequence (continues the state).
+
+        Parameters
+        ----------
+        u : ndarray, shape (N,)
+            u_0..u_{N-1}.
+        d : ndarray, shape (N,), optional
+            Disturbances, zero if not given.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            y_1..y_N.
+        """
         u = np.asarray(u, dtype=float)
         dd = np.zeros_like(u) if d is None else np.asarray(d, dtype=float)
         return np.array([self.step(ui, di) for ui, di in zip(u, dd)])
@@ -209,7 +261,20 @@ class BatchLTIPlant:
         return self._x[:, 0].copy()
 
     def step(self, u: np.ndarray, d: np.ndarray | None = None) -> np.ndarray:
-        """Advance every plant one sample; returns y_{k+1}."""
+        """Advance every plant one sample.
+
+        Parameters
+        ----------
+        u : ndarray, shape (S,)
+            Inputs.
+        d : ndarray, shape (S,), optional
+            Input disturbances.
+
+        Returns
+        -------
+        ndarray, shape (S,)
+            y_{k+1} of every plant.
+        """
         v = self._b * u if d is None else self._b * u + d
         x = self._x
         m = x.shape[1]

@@ -229,6 +229,7 @@ class PMSM:
 
     @property
     def tick(self) -> int:
+        """Periods stepped since :meth:`reset`."""
         return self._k
 
     @property
@@ -243,10 +244,12 @@ class PMSM:
 
     @property
     def i_d_A(self) -> float:
+        """True d-axis current (A)."""
         return self._id
 
     @property
     def i_q_A(self) -> float:
+        """True q-axis current (A)."""
         return self._iq
 
     @property
@@ -266,12 +269,33 @@ class PMSM:
         return 1.5 * p.pole_pairs * (p.psi_f_Wb * self._iq + (p.ld_H - p.lq_H) * self._id * self._iq)
 
     def load_torque_at(self, t_s: float) -> float:
-        """T_L(t) (N·m)."""
+        """The load torque profile.
+
+        Parameters
+        ----------
+        t_s : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            T_L(t) (N·m).
+        """
         return self._load_fn(t_s) if self._load_fn is not None else self._load_const
 
     def set_state(self, *, i_d_A: float | None = None, i_q_A: float | None = None,
                   speed_rpm: float | None = None, angle_rad: float | None = None) -> None:
-        """Overwrite parts of the true state (tests, initial conditions); sensors follow."""
+        """Overwrite parts of the true state (tests, initial conditions); sensors follow.
+
+        Parameters
+        ----------
+        i_d_A, i_q_A : float, optional
+            dq currents (A).
+        speed_rpm : float, optional
+            Mechanical speed (r/min).
+        angle_rad : float, optional
+            Cumulative mechanical angle (rad).
+        """
         if i_d_A is not None:
             self._id = float(i_d_A)
         if i_q_A is not None:
@@ -285,8 +309,14 @@ class PMSM:
         self._sample_noise()
 
     def log_row(self) -> tuple[float, float, float, float, float, float, float]:
-        """Values of ``LOG_FIELDS`` at the present tick (voltages: those of the last step; load:
-        the value the next step applies)."""
+        """The trace row at the present tick.
+
+        Returns
+        -------
+        tuple of float
+            The values of ``LOG_FIELDS`` (voltages: those of the last step; load: the value the
+            next step applies).
+        """
         i_d, i_q = self._id, self._iq
         fn = self._load_fn
         load = fn((self._k + 0.5) * self.ts_s) if fn is not None else self._load_const
@@ -295,7 +325,12 @@ class PMSM:
 
     # ------------------------------------------------------------------ per tick
     def measure(self) -> PMSMMeasurement:
-        """Sensor values at the present tick (pure: calling it twice gives the same values)."""
+        """Sensor values at the present tick (pure: calling it twice gives the same values).
+
+        Returns
+        -------
+        PMSMMeasurement
+        """
         return PMSMMeasurement(self._k * self.ts_s, self._thq_prev, self._speed_f, self._speed_raw,
                                self._id_m, self._iq_m)
 
@@ -310,6 +345,11 @@ class PMSM:
           zero current and |ω_e ψ_f| <= U_dc/√3 the diodes block (no torque, the rotor coasts);
           above that speed the bridge clamps the back-EMF (voltage U_dc/√3 along the q axis,
           a braking current flows).
+
+        Parameters
+        ----------
+        command : VoltageCommand, CurrentCommand or None
+            The command held over the period.
         """
         if self.computation_delay:
             command, self._pending = self._pending, command
