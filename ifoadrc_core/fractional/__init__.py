@@ -79,6 +79,24 @@ def discretize(r: float, ts_s: float, method: str = "irid", order: int | None = 
     ``INTEGER_RULES`` (default ``"bdf2"``). Raises ``ValueError`` (one line: argument, value,
     allowed range) for bad arguments, an unstable fractional part (a pole with |z| >= 1) or an
     IRID differentiator whose fit is not minimum phase.
+
+    Parameters
+    ----------
+    r : float
+        Order of s^r (real, nonzero).
+    ts_s : float
+        Sampling period (s).
+    method : {"irid", "oustaloup", "gl"}
+        Discretization of the fractional part.
+    order : int, optional
+        IIR order N of ``irid``/``oustaloup`` (2..12, default 7); not for ``gl``.
+    **options
+        ``window``, ``h0`` (irid), ``band``, ``prewarp_rad_s`` (oustaloup), ``memory`` (gl),
+        ``integer_rule`` (all).
+
+    Returns
+    -------
+    FractionalFilter
     """
     r = check_r(r)
     ts_s = check_ts(ts_s)

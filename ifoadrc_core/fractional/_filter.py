@@ -209,6 +209,16 @@ class FractionalFilter:
 
         Equals repeated :meth:`step` (to rounding, ~1e-12 relative): FIR by direct convolution
         (FFT convolution for M*len(x) > 5e7), sections by ``scipy.signal.sosfilt`` with ``zi``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,)
+            Input block.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Output block.
         """
         x = np.asarray(x, dtype=float)
         if x.ndim != 1:
@@ -243,7 +253,17 @@ class FractionalFilter:
         return v * self.gain if self.gain != 1.0 else np.array(v, dtype=float)
 
     def impulse(self, n: int) -> np.ndarray:
-        """First n samples of the impulse response (from rest; does not touch this filter's state)."""
+        """The impulse response from rest (this filter's state is not touched).
+
+        Parameters
+        ----------
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
         x = np.zeros(int(n))
         x[0] = 1.0
         return self._fresh().filter(x)
@@ -265,7 +285,18 @@ class FractionalFilter:
         return self._fir
 
     def freqresp(self, w_rad_s: np.ndarray | float) -> np.ndarray:
-        """Discrete frequency response H(e^{j w ts}) at angular frequencies w (rad/s)."""
+        """Discrete frequency response ``H(e^{j w ts})``.
+
+        Parameters
+        ----------
+        w_rad_s : float or ndarray
+            Angular frequencies (rad/s).
+
+        Returns
+        -------
+        complex or ndarray, complex
+            H at ``w_rad_s`` (inf on an integrator pole).
+        """
         w = np.asarray(w_rad_s, dtype=float)
         zinv = np.exp(-1j * w * self.ts_s)
         h = np.full(w.shape, self.gain, dtype=complex)

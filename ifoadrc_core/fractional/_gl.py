@@ -16,6 +16,19 @@ __all__ = ["gl_weights"]
 
 
 def gl_weights(rf: float, memory: int) -> np.ndarray:
-    """w_0..w_{M-1} of (1 - z^-1)^rf by the recursion w_j = w_{j-1} (1 - (rf + 1)/j)."""
+    """Grünwald–Letnikov weights of ``(1 - z^-1)^rf`` by ``w_j = w_{j-1} (1 - (rf + 1)/j)``.
+
+    Parameters
+    ----------
+    rf : float
+        Order.
+    memory : int
+        Number M of weights.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        w_0..w_{M-1}.
+    """
     j = np.arange(1, memory, dtype=float)
     return np.concatenate([[1.0], np.cumprod(1.0 - (rf + 1.0) / j)])

@@ -27,7 +27,21 @@ INTEGER_RULES = ("bdf2", "tustin", "backward")
 
 
 def integer_sections(k: int, ts_s: float, rule: str) -> tuple[np.ndarray, float]:
-    """Sections (n, 6) and gain of s^k (k may be 0, positive or negative) by ``rule``."""
+    """The integer operator s^k by a second-order rule.
+
+    Parameters
+    ----------
+    k : int
+        Order (0, positive or negative).
+    ts_s : float
+        Sampling period (s).
+    rule : str
+        One of ``INTEGER_RULES``.
+
+    Returns
+    -------
+    (sos, gain) : (ndarray, shape (n, 6), float)
+    """
     if k == 0:
         return np.zeros((0, 6)), 1.0
     secs: list[list[float]] = []

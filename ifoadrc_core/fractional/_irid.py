@@ -20,13 +20,42 @@ __all__ = ["sampled_impulse_response", "prony", "irid_fraction"]
 
 
 def sampled_impulse_response(a: float, ts_s: float, window: int, h0: float) -> np.ndarray:
-    """h[0] = h0, h[n] = ts^a n^(a-1) / Gamma(a) for n = 1..window-1 (impulse response of s^-a)."""
+    """Sampled impulse response of ``s^-a``: h[0] = h0, h[n] = ts^a n^(a-1) / Gamma(a).
+
+    Parameters
+    ----------
+    a : float
+        Order of the integrator (0 < a < 1).
+    ts_s : float
+        Sampling period (s).
+    window : int
+        Number of samples.
+    h0 : float
+        h[0].
+
+    Returns
+    -------
+    ndarray, shape (window,)
+    """
     n = np.arange(1, window, dtype=float)
     return np.concatenate([[h0], ts_s ** a * n ** (a - 1.0) / math.gamma(a)])
 
 
 def prony(h: np.ndarray, nb: int, na: int) -> tuple[np.ndarray, np.ndarray]:
-    """Prony fit B(z)/A(z) (orders nb, na, a[0] = 1) to the impulse response h (as MATLAB prony)."""
+    """Prony fit B(z)/A(z) to an impulse response (as MATLAB ``prony``).
+
+    Parameters
+    ----------
+    h : ndarray
+        Impulse response.
+    nb, na : int
+        Numerator and denominator orders.
+
+    Returns
+    -------
+    (b, a) : tuple of ndarray
+        Coefficients in z^-1, ``a[0] = 1``.
+    """
     h = np.asarray(h, dtype=float)
     conv = linalg.toeplitz(h, np.concatenate([[h[0]], np.zeros(na)]))  # conv[i, j] = h[i - j]
     rhs = conv[nb + 1:, 0]
@@ -37,7 +66,30 @@ def prony(h: np.ndarray, nb: int, na: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def irid_fraction(rf: float, ts_s: float, order: int, window: int, h0: float) -> tuple[np.ndarray, dict]:
-    """SOS of the IRID approximation of s^rf (0 < |rf| < 1); refuses unstable/non-minimum-phase fits."""
+    """Second-order sections of the IRID approximation of s^rf (0 < |rf| < 1).
+
+    Parameters
+    ----------
+    rf : float
+        Fractional order.
+    ts_s : float
+        Sampling period (s).
+    order : int
+        Prony order N.
+    window : int
+        Samples of the fitted impulse response.
+    h0 : float
+        h[0] of the sampled impulse response.
+
+    Returns
+    -------
+    (sos, info) : (ndarray, dict)
+
+    Raises
+    ------
+    ValueError
+        For an unstable or (differentiator) non-minimum-phase fit.
+    """
     a_ = abs(rf)
     h = sampled_impulse_response(a_, ts_s, window, h0)
     b, a = prony(h, order, order)

@@ -21,7 +21,22 @@ __all__ = ["oustaloup_analog", "oustaloup_fraction"]
 
 
 def oustaloup_analog(rf: float, order: int, band: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, float]:
-    """Corner frequencies (w_z, w_p) in rad/s and gain K of the continuous Oustaloup filter."""
+    """The continuous Oustaloup filter of s^rf.
+
+    Parameters
+    ----------
+    rf : float
+        Fractional order.
+    order : int
+        Number N of zero/pole pairs.
+    band : (float, float)
+        ``(w_b, w_h)`` (rad/s).
+
+    Returns
+    -------
+    (w_z, w_p, K) : (ndarray, ndarray, float)
+        Corner frequencies (rad/s) and gain.
+    """
     wb, wh = band
     k = np.arange(1, order + 1, dtype=float)
     ratio = wh / wb
@@ -32,7 +47,25 @@ def oustaloup_analog(rf: float, order: int, band: tuple[float, float]) -> tuple[
 
 def oustaloup_fraction(rf: float, ts_s: float, order: int, band: tuple[float, float],
                        prewarp_rad_s: float) -> tuple[np.ndarray, dict]:
-    """SOS of the prewarped-Tustin Oustaloup filter for s^rf."""
+    """Second-order sections of the prewarped-Tustin Oustaloup filter for s^rf.
+
+    Parameters
+    ----------
+    rf : float
+        Fractional order.
+    ts_s : float
+        Sampling period (s).
+    order : int
+        Number N of zero/pole pairs.
+    band : (float, float)
+        ``(w_b, w_h)`` (rad/s).
+    prewarp_rad_s : float
+        Tustin prewarp frequency (rad/s).
+
+    Returns
+    -------
+    (sos, info) : (ndarray, dict)
+    """
     wz, wp, gain = oustaloup_analog(rf, order, band)
     c = prewarp_rad_s / np.tan(prewarp_rad_s * ts_s / 2.0)
     # (s + w) -> ((c + w) - (c - w) z^-1) / (1 + z^-1): zero/pole at z = (c - w)/(c + w).
