@@ -37,7 +37,22 @@ def _check(form: str) -> None:
 
 def eso_den_ifo(w_rad_s, omega_o: float, gamma: float):
     """IFO-ESO characteristic function ``s^{2+gamma} + 3 w_o s^2 + 3 w_o^2 s^gamma + w_o^3``
-    (the denominator of ``eq_57``; ``eq_32_`` with m = n = 2)."""
+    (the denominator of ``eq_57``; ``eq_32_`` with m = n = 2).
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     s, S = _s(w_rad_s, gamma)
     return s ** 2 * S + 3 * omega_o * s ** 2 + 3 * omega_o ** 2 * S + omega_o ** 3
 
@@ -46,7 +61,28 @@ def p_ifo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float, b0: float
     """``P_ifo = Y/U0 = N1/D1`` (``eq_57_``), valid for any b:
     ``N1 = b (s^{2+g} + 3 s^2 w_o + 3 s^g w_o^2 + w_o^3)``,
     ``D1 = b w_o^2 s^g (-3 s^2 + 3 s^{2g} + s^g w_o) + a_o b0 s^{1+g} (s^{2g} + 3 s^g w_o + 3 w_o^2)
-    + b0 s^{2+g} (s^{2g} + 3 s^g w_o + 3 w_o^2)``."""
+    + b0 s^{2+g} (s^{2g} + 3 s^g w_o + 3 w_o^2)``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     b0 = b if b0 is None else b0
     s, S = _s(w_rad_s, gamma)
     N1 = b * eso_den_ifo(w_rad_s, omega_o, gamma)
@@ -60,7 +96,30 @@ def p_fo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float, b0: float 
          form: str = "printed"):
     """``P_fo = N2/D2`` (``eq_60``): ``N2 = b (s^g + w_o)^3``,
     ``D2 = b s (a_o + s)(s^g + w_o)^3 + (b s^{2g} - b0 s^2 - a_o b0 s) w_o^3`` as printed;
-    ``form="general"`` uses ``b0`` in the first term of D2 (the misprint, see module doc)."""
+    ``form="general"`` uses ``b0`` in the first term of D2 (the misprint, see module doc).
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+    form : {"printed", "general"}
+        The expression as printed in the paper or the general one (see the module docstring).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     _check(form)
     b0 = b if b0 is None else b0
     s, S = _s(w_rad_s, gamma)
@@ -73,7 +132,28 @@ def p_fo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float, b0: float 
 def p_io(w_rad_s, a_o: float, omega_o: float, b: float = 1.0, b0: float | None = None,
          form: str = "printed"):
     """``P_io = (s + w_o)^3 / (s (a_o + s)(s + w_o)^3 - a_o w_o^3 s)`` (Section V, b = b0);
-    ``form="general"``: ``b (s + w_o)^3 / (b0 s (a_o + s)(s + w_o)^3 + (b s^2 - b0 s^2 - a_o b0 s) w_o^3)``."""
+    ``form="general"``: ``b (s + w_o)^3 / (b0 s (a_o + s)(s + w_o)^3 + (b s^2 - b0 s^2 - a_o b0 s) w_o^3)``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+    form : {"printed", "general"}
+        The expression as printed in the paper or the general one (see the module docstring).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     _check(form)
     b0 = b if b0 is None else b0
     s = 1j * np.asarray(w_rad_s, dtype=float)
@@ -87,7 +167,30 @@ def z1_over_y_ifo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float = 
                   b0: float | None = None, form: str = "printed"):
     """IFO ``Z1/Y`` with the plant substituted (Section V, b = b0):
     ``(s^{2+g} + 3 w_o s^2 + a_o s^{1+g} + 3 w_o^2 s^g + w_o^3) / (s^{2+g} + 3 w_o s^2 + 3 w_o^2 s^g + w_o^3)``;
-    ``form="general"``: the term ``s^{1+g}(s + a_o)`` carries ``b0/b``."""
+    ``form="general"``: the term ``s^{1+g}(s + a_o)`` carries ``b0/b``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+    form : {"printed", "general"}
+        The expression as printed in the paper or the general one (see the module docstring).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     _check(form)
     b0 = b if b0 is None else b0
     s, S = _s(w_rad_s, gamma)
@@ -100,7 +203,28 @@ def z1_over_y_ifo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float = 
 def z1_over_y_fo(w_rad_s, a_o: float, omega_o: float, gamma: float, b: float = 1.0,
                  b0: float | None = None):
     """FO ``Z1/Y`` with the plant substituted (from ``eq_57_1``, any b):
-    ``(3 w_o s^{2g} + 3 w_o^2 s^g + w_o^3 + (b0/b) s^g s (s + a_o)) / (s^g + w_o)^3``."""
+    ``(3 w_o s^{2g} + 3 w_o^2 s^g + w_o^3 + (b0/b) s^g s (s + a_o)) / (s^g + w_o)^3``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     b0 = b if b0 is None else b0
     s, S = _s(w_rad_s, gamma)
     num = 3 * omega_o * S ** 2 + 3 * omega_o ** 2 * S + omega_o ** 3 + (b0 / b) * S * s * (s + a_o)
@@ -111,7 +235,28 @@ def z1_over_y_io(w_rad_s, a_o: float, omega_o: float, b: float = 1.0, b0: float 
                  form: str = "printed"):
     """IO ``Z1/Y`` (Section V, b = b0):
     ``(s^3 + (3 w_o + a_o) s^2 + 3 w_o^2 s + w_o^3) / (s + w_o)^3``; general: ``a_o s^2``, ``s^3``
-    carry ``b0/b``."""
+    carry ``b0/b``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    b : float
+        True high-frequency gain of the plant.
+    b0 : float, optional
+        Nominal gain of the ESO (default b).
+    form : {"printed", "general"}
+        The expression as printed in the paper or the general one (see the module docstring).
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     _check(form)
     b0 = b if b0 is None else b0
     s = 1j * np.asarray(w_rad_s, dtype=float)
@@ -122,7 +267,24 @@ def z1_over_y_io(w_rad_s, a_o: float, omega_o: float, b: float = 1.0, b0: float 
 def delta_ifo(w_rad_s, a_o: float, omega_o: float, gamma: float):
     """``Delta_ifo = N3/D3`` (``eq_44``, b = b0):
     ``N3 = a_o s (s^{2g} + 3 w_o s^g + 3 w_o^2)``,
-    ``D3 = N3 + s^g (s^{2+g} + 3 w_o s^2 + 3 w_o^2 s^g + w_o^3)``."""
+    ``D3 = N3 + s^g (s^{2+g} + 3 w_o s^2 + 3 w_o^2 s^g + w_o^3)``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     s, S = _s(w_rad_s, gamma)
     N3 = a_o * s * (S ** 2 + 3 * omega_o * S + 3 * omega_o ** 2)
     D3 = N3 + S * eso_den_ifo(w_rad_s, omega_o, gamma)
@@ -132,7 +294,24 @@ def delta_ifo(w_rad_s, a_o: float, omega_o: float, gamma: float):
 def delta_fo(w_rad_s, a_o: float, omega_o: float, gamma: float):
     """``Delta_fo = N4/D4`` (``eq_66``, b = b0):
     ``N4 = w_o^3 s^g - s^g (s^g + w_o)^3 + (a_o s + s^2)(s^{2g} + 3 w_o s^g + 3 w_o^2)``,
-    ``D4 = w_o^3 s^g + (a_o s + s^2)(s^{2g} + 3 w_o s^g + 3 w_o^2)``."""
+    ``D4 = w_o^3 s^g + (a_o s + s^2)(s^{2g} + 3 w_o s^g + 3 w_o^2)``.
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    a_o : float
+        Plant pole a_o (1/s) of ``b / (s (s + a_o))``.
+    omega_o : float
+        Observer bandwidth omega_o (rad/s).
+    gamma : float
+        Fractional order gamma.
+
+    Returns
+    -------
+    ndarray, complex
+        The response on ``w_rad_s``.
+    """
     s, S = _s(w_rad_s, gamma)
     poly = S ** 2 + 3 * omega_o * S + 3 * omega_o ** 2
     N4 = omega_o ** 3 * S - S * (S + omega_o) ** 3 + (a_o * s + s ** 2) * poly
@@ -141,11 +320,37 @@ def delta_fo(w_rad_s, a_o: float, omega_o: float, gamma: float):
 
 
 def delta_o(w_rad_s, p, order: float):
-    """``Delta_o = 1 - (jw)^order P(jw)`` (``eq_43``); order = n gamma (FO/IFO) or m (IO)."""
+    """``Delta_o = 1 - (jw)^order P(jw)`` (``eq_43``); order = n gamma (FO/IFO) or m (IO).
+
+    Parameters
+    ----------
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    p : ndarray, complex
+        ``P = Y/U0`` on the grid.
+    order : float
+        Order of the ideal model ``1/s^order``: n gamma (FO/IFO) or m (IO).
+
+    Returns
+    -------
+    ndarray, complex
+        Delta_o on ``w_rad_s``.
+    """
     w = np.asarray(w_rad_s, dtype=float)
     return 1.0 - w ** order * np.exp(0.5j * np.pi * order) * np.asarray(p)
 
 
 def mse(delta):
-    """``e_o(w) = |Delta_o(w)|^2`` (``eq_43``)."""
+    """``e_o(w) = |Delta_o(w)|^2`` (``eq_43``).
+
+    Parameters
+    ----------
+    delta : ndarray, complex
+        Model error Delta_o.
+
+    Returns
+    -------
+    ndarray
+        e_o = |Delta_o|^2.
+    """
     return np.abs(np.asarray(delta)) ** 2

@@ -11,7 +11,27 @@ def loop_margins(loop: ADRCLoop, *, at: str = "u0", operator=None, plant_ts_s: f
                  w_min_rad_s: float = 1e-2, w_max_rad_s: float | None = None) -> Margins:
     """Gain/phase margins of ``loop`` broken at ``at`` (``"u0"``: the paper's ``G_ifo``, ``G_io``;
     ``"u"``: the plant input). ``operator``/``plant_ts_s`` as in :func:`open_loop`; the search
-    stops below Nyquist when the plant is discrete (default ``w_max`` 1e5 rad/s continuous)."""
+    stops below Nyquist when the plant is discrete (default ``w_max`` 1e5 rad/s continuous).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    at : {"u0", "u"}
+        Where the loop is broken.
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_ts_s : float, optional
+        Use the ZOH plant with this sample time (s).
+    w_min_rad_s : float
+        Lower end of the search (rad/s).
+    w_max_rad_s : float, optional
+        Upper end of the search (rad/s).
+
+    Returns
+    -------
+    Margins
+    """
     if w_max_rad_s is None:
         w_max_rad_s = 1e5 if plant_ts_s is None and operator is None else 0.999 * math.pi / (
             plant_ts_s if plant_ts_s is not None else operator.ts_s)
@@ -25,7 +45,26 @@ def fair_pd_for(io_loop: ADRCLoop, omega_c_rad_s: float, phase_margin_deg: float
     ``omega_c`` and phase margin ``phase_margin_deg`` at u0 (``G_io = C_pd P_io Z_1/Y``).
 
     The derivative acts on z_1 (``io_loop.derivative = "z1"``, the paper's ``C_pd(s) Z_1``) or on
-    the observer's ``z_2`` (``"observer"``)."""
+    the observer's ``z_2`` (``"observer"``).
+
+    Parameters
+    ----------
+    io_loop : ADRCLoop
+        The IO-ADRC loop (its kp/kd are ignored).
+    omega_c_rad_s : float
+        Gain crossover (rad/s).
+    phase_margin_deg : float
+        Phase margin (deg).
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_ts_s : float, optional
+        Use the ZOH plant with this sample time (s).
+
+    Returns
+    -------
+    FairPD
+        K_ip, K_id and the margins reached.
+    """
     if io_loop.kind != "io":
         raise ValueError(f"kind={io_loop.kind!r} is not allowed: the fair PD is designed for IO-ADRC")
     p_only = io_loop.with_gains(kp=1.0, kd=())

@@ -19,7 +19,20 @@ from ._margins import Margins, margin
 
 
 def plant_with_disturbance_zoh(loop: ADRCLoop, ts_s: float) -> SS:
-    """ZOH plant of ``loop`` with inputs ``[u, d]`` (``y^(m) = ... + b u + d``, ``eq_7``)."""
+    """ZOH plant of ``loop`` with inputs ``[u, d]`` (``y^(m) = ... + b u + d``, ``eq_7``).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    ts_s : float
+        Sample period (s).
+
+    Returns
+    -------
+    SS
+        Inputs ``[u, d]``, output y.
+    """
     A, B, C, D = plant_ss_zoh(loop.plant_b, loop.plant_a, ts_s)
     return A, np.hstack([B, B / loop.plant_b]), C, np.hstack([D, D / loop.plant_b])
 
@@ -44,7 +57,23 @@ class DiscreteLoopResponse:
 
 
 def discrete_loop_response(controller: SS, plant: SS, ts_s: float, w_rad_s: np.ndarray) -> DiscreteLoopResponse:
-    """Frequency responses of the composed discrete loop (``plant`` inputs ``[u]`` or ``[u, d]``)."""
+    """Frequency responses of the composed discrete loop (``plant`` inputs ``[u]`` or ``[u, d]``).
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    plant : SS
+        Discrete plant with inputs ``[u]`` or ``[u, d]`` and output y.
+    ts_s : float
+        Sample period (s).
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+
+    Returns
+    -------
+    DiscreteLoopResponse
+    """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     cl = feedback_compose(controller, plant)
     H = ss_freqresp(cl, w, ts_s)
@@ -59,7 +88,25 @@ def discrete_loop_response(controller: SS, plant: SS, ts_s: float, w_rad_s: np.n
 def discrete_margins(controller: SS, plant: SS, ts_s: float, w_min_rad_s: float = 1e-1,
                      w_max_rad_s: float | None = None) -> Margins:
     """Margins of the discrete loop gain at the plant input, ``-C_y(z) G(z)``, searched up to
-    ``w_max`` (default 0.999 of Nyquist)."""
+    ``w_max`` (default 0.999 of Nyquist).
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    plant : SS
+        Discrete plant with inputs ``[u]`` or ``[u, d]`` and output y.
+    ts_s : float
+        Sample period (s).
+    w_min_rad_s : float
+        Lower end of the search (rad/s).
+    w_max_rad_s : float, optional
+        Upper end of the search (rad/s), at most 0.999 of Nyquist.
+
+    Returns
+    -------
+    Margins
+    """
     nyq = math.pi / ts_s
     w_max = 0.999 * nyq if w_max_rad_s is None else min(w_max_rad_s, 0.999 * nyq)
     Ap, Bp, Cp, Dp = as_ss(plant)
@@ -97,7 +144,25 @@ def discrete_steady_state(controller: SS, loop: ADRCLoop, ts_s: float, tol_ref: 
 
     The DC solve is equilibrated and refined; loops with poles within ~1e-6 of z = 1 (Oustaloup
     bands reaching 0.01 rad/s) still carry a relative rounding of a few 1e-6 in y/r, hence the
-    default ``tol_ref``; the disturbance gain separates the realizations by > 10 decades."""
+    default ``tol_ref``; the disturbance gain separates the realizations by > 10 decades.
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    loop : ADRCLoop
+        The loop.
+    ts_s : float
+        Sample period (s).
+    tol_ref : float
+        Tolerance of ``y/r = 1`` at DC.
+    tol_dist : float
+        Tolerance of ``y/d = 0`` at DC.
+
+    Returns
+    -------
+    SteadyState
+    """
     cl = feedback_compose(controller, plant_with_disturbance_zoh(loop, ts_s))
     g = dc_gain(cl, ts_s)
     kdc = dc_gain(controller, ts_s)
@@ -107,7 +172,19 @@ def discrete_steady_state(controller: SS, loop: ADRCLoop, ts_s: float, tol_ref: 
 
 
 def continuous_steady_state(loop: ADRCLoop, w_low_rad_s: float = 1e-7) -> SteadyState:
-    """The same quantities for the continuous loop, read at a very low frequency."""
+    """The same quantities for the continuous loop, read at a very low frequency.
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_low_rad_s : float
+        Frequency standing in for DC (rad/s).
+
+    Returns
+    -------
+    SteadyState
+    """
     r = loop_response(loop, np.array([w_low_rad_s]))
     ref, dist = complex(r.closed_loop[0]), complex(r.disturbance[0])
     return SteadyState(ref.real, 1.0 - ref.real, abs(dist), bool(abs(dist) < 1e-6), bool(abs(1 - ref) < 1e-4),

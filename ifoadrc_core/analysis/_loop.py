@@ -116,14 +116,40 @@ class ADRCLoop:
     def from_config(cls, config, plant, **options) -> "ADRCLoop":
         """The continuous loop of an ``ifoadrc_core.controllers.ADRCConfig`` (observer, kp, kd,
         derivative) around an ``ifoadrc_core.plants.LTIPlantParams`` (a, b). ``options``:
-        ``reference_derivatives``, ``feedforward``."""
+        ``reference_derivatives``, ``feedforward``.
+
+        Parameters
+        ----------
+        config : ADRCConfig
+            Observer, kp, kd and derivative.
+        plant : LTIPlantParams
+            The plant (a, b).
+        **options
+            ``reference_derivatives``, ``feedforward``.
+
+        Returns
+        -------
+        ADRCLoop
+        """
         e = config.eso
         return cls(e.kind, tuple(plant.a), plant.b, e.b0, e.omega_o_rad_s, None if e.kind == "io" else e.gamma,
                    n=e.n, betas=None if e.gains is None else tuple(e.gains), kp=config.kp,
                    kd=tuple(config.kd), derivative=config.derivative, **options)
 
     def with_gains(self, *, kp: float | None = None, kd: tuple[float, ...] | None = None) -> "ADRCLoop":
-        """Copy with other auxiliary-law gains."""
+        """Copy with other auxiliary-law gains.
+
+        Parameters
+        ----------
+        kp : float, optional
+            New proportional gain.
+        kd : tuple of float, optional
+            New derivative gains.
+
+        Returns
+        -------
+        ADRCLoop
+        """
         return replace(self, kp=self.kp if kp is None else kp, kd=self.kd if kd is None else tuple(kd))
 
 
@@ -132,7 +158,21 @@ class ADRCLoop:
 
 
 def plant_freqresp(loop: ADRCLoop, w_rad_s: np.ndarray, ts_s: float | None = None) -> np.ndarray:
-    """``G(jw) = b / (s^m + ... + a_0)``; with ``ts_s`` the ZOH-discretized plant at ``exp(j w ts)``."""
+    """``G(jw) = b / (s^m + ... + a_0)``; with ``ts_s`` the ZOH-discretized plant at ``exp(j w ts)``.
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    ts_s : float, optional
+        Sample period (s) of the ZOH plant; continuous if None.
+
+    Returns
+    -------
+    ndarray, complex
+    """
     w = np.asarray(w_rad_s, dtype=float)
     if ts_s is None:
         s = 1j * w
@@ -266,7 +306,20 @@ class LoopSolution:
 
     def transfer(self, output: str, input_: str) -> np.ndarray:
         """Response of unknown ``output`` (``y``, ``u``, ``u0``, ``z1``.., ``q``, ``w``) to ``input_``
-        (``r``, ``d``, ``v``, ``y_in``)."""
+        (``r``, ``d``, ``v``, ``y_in``).
+
+        Parameters
+        ----------
+        output : str
+            An unknown: ``y``, ``u``, ``u0``, ``z1``, ..., ``q``, ``w``.
+        input_ : str
+            An input: ``r``, ``d``, ``v``, ``y_in``.
+
+        Returns
+        -------
+        ndarray, complex
+            The response on the solution's grid.
+        """
         return self.x[:, self.index[output], _INPUTS[input_]]
 
 
@@ -279,6 +332,23 @@ def solve_loop(loop: ADRCLoop, w_rad_s: np.ndarray, *, mode: str = "closed",
     (controller alone, ``Y = Y_in``).
     operator: ``op(r)`` for ``s^r`` (default continuous); plant_frd: plant response on the grid
     (default continuous ``G(jw)``).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    mode : {"closed", "u0", "u", "controller"}
+        Which loop is solved (see above).
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_frd : ndarray, optional
+        Plant response on the grid (default continuous ``G(jw)``).
+
+    Returns
+    -------
+    LoopSolution
     """
     if mode not in _MODES:
         raise ValueError(f"mode={mode!r} is not allowed: choose one of {', '.join(_MODES)}")
@@ -292,7 +362,23 @@ def solve_loop(loop: ADRCLoop, w_rad_s: np.ndarray, *, mode: str = "closed",
 
 def solve_loop_at(loop: ADRCLoop, s: np.ndarray, *, mode: str = "closed", refine: int = 3) -> LoopSolution:
     """:func:`solve_loop` of the continuous loop at complex points ``s`` (not on the negative
-    real axis); refine: extended-precision refinement steps (0 = plain equilibrated solve)."""
+    real axis); refine: extended-precision refinement steps (0 = plain equilibrated solve).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    s : ndarray, complex
+        Points of the s-plane.
+    mode : {"closed", "u0", "u", "controller"}
+        Which loop is solved (see above).
+    refine : int
+        Extended-precision refinement steps.
+
+    Returns
+    -------
+    LoopSolution
+    """
     if mode not in _MODES:
         raise ValueError(f"mode={mode!r} is not allowed: choose one of {', '.join(_MODES)}")
     s = np.atleast_1d(np.asarray(s, dtype=complex))
@@ -329,7 +415,23 @@ class LoopResponse:
 
 def loop_response(loop: ADRCLoop, w_rad_s: np.ndarray, *, operator: Operator | None = None,
                   plant_frd: np.ndarray | None = None) -> LoopResponse:
-    """All frequency responses of ``loop`` (continuous unless ``operator``/``plant_frd`` are given)."""
+    """All frequency responses of ``loop`` (continuous unless ``operator``/``plant_frd`` are given).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_frd : ndarray, optional
+        Plant response on the grid (default continuous ``G(jw)``).
+
+    Returns
+    -------
+    LoopResponse
+    """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     op = ContinuousOperator(w) if operator is None else operator
     g = plant_freqresp(loop, w) if plant_frd is None else np.asarray(plant_frd, dtype=complex)
@@ -356,6 +458,24 @@ def open_loop(loop: ADRCLoop, w_rad_s: np.ndarray, *, at: str = "u0", operator=N
 
     operator: ``None`` (continuous) or an operator with ``.at(w)`` (e.g. :class:`DiscreteOperator`;
     its own grid is ignored); plant_ts_s: use the ZOH plant with that sample time.
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    at : {"u0", "u"}
+        Where the loop is broken.
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_ts_s : float, optional
+        Use the ZOH plant with this sample time (s).
+
+    Returns
+    -------
+    ndarray, complex
+        The loop gain on ``w_rad_s``.
     """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     op = ContinuousOperator(w) if operator is None else operator.at(w)
@@ -370,7 +490,23 @@ def open_loop(loop: ADRCLoop, w_rad_s: np.ndarray, *, at: str = "u0", operator=N
 
 def model_error(loop: ADRCLoop, w_rad_s: np.ndarray, *, operator=None,
                 plant_ts_s: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(P, Delta_o)`` only (one solve): ``P = Y/U0`` and ``Delta_o = 1 - (jw)^order P`` (``eq_43``)."""
+    """``(P, Delta_o)`` only (one solve): ``P = Y/U0`` and ``Delta_o = 1 - (jw)^order P`` (``eq_43``).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+    operator : Operator, optional
+        ``op(r)`` for ``s^r`` (default continuous ``(jw)^r``), e.g. a :class:`DiscreteOperator`.
+    plant_ts_s : float, optional
+        Use the ZOH plant with this sample time (s).
+
+    Returns
+    -------
+    (P, Delta_o) : tuple of ndarray, complex
+    """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     op = ContinuousOperator(w) if operator is None else operator.at(w)
     sol = solve_loop(loop, w, mode="u0", operator=op, plant_frd=plant_freqresp(loop, w, plant_ts_s))

@@ -52,7 +52,12 @@ class Margins:
         return max(lo) if lo else 0.0
 
     def as_tuple(self) -> tuple[float, float, float, float]:
-        """``(gm, pm, wcg, wcp)`` in python-control's order."""
+        """``(gm, pm, wcg, wcp)`` in python-control's order.
+
+        Returns
+        -------
+        (gm, pm, wcg, wcp) : tuple of float
+        """
         return self.gain_margin, self.phase_margin_deg, self.omega_pc_rad_s, self.omega_c_rad_s
 
 
@@ -64,7 +69,24 @@ def _wrap_deg(x: float) -> float:
 def margin(loop_gain: FRD, w_min_rad_s: float = 1e-2, w_max_rad_s: float = 1e5,
            points: int = 4000) -> Margins:
     """Margins of ``loop_gain(w) -> L(jw)`` searched on ``[w_min, w_max]`` (log grid, refined by
-    Brent's method to ~1e-12 relative). The phase is unwrapped along the grid from ``w_min``."""
+    Brent's method to ~1e-12 relative). The phase is unwrapped along the grid from ``w_min``.
+
+    Parameters
+    ----------
+    loop_gain : callable
+        ``L(w) -> complex ndarray``, the loop gain at ``jw``.
+    w_min_rad_s : float
+        Lower end of the search (rad/s).
+    w_max_rad_s : float
+        Upper end of the search (rad/s).
+    points : int
+        Points of the logarithmic search grid.
+
+    Returns
+    -------
+    Margins
+        Gain margins, phase margin (deg) and the crossover frequencies (rad/s).
+    """
     if not (0 < w_min_rad_s < w_max_rad_s):
         raise ValueError(f"w_min_rad_s={w_min_rad_s!r}, w_max_rad_s={w_max_rad_s!r}: need 0 < w_min < w_max")
     w = np.geomspace(w_min_rad_s, w_max_rad_s, points)
@@ -137,6 +159,21 @@ def fair_pd(f_p: FRD, f_d: FRD, omega_c_rad_s: float, phase_margin_deg: float) -
     derivative gain (``s P_io Z_1/Y`` for a derivative of z_1, ``Z_2/U_0`` for the observer's
     derivative), so ``|L(jw_c)| = 1`` and ``180 + arg L(jw_c) = phi_m``: two real equations in two
     real unknowns. Raises ValueError when the solution is not a PD with ``K_ip > 0``.
+
+    Parameters
+    ----------
+    f_p : callable
+        Loop gain per unit proportional gain, ``F_p(w)``.
+    f_d : callable
+        Loop gain per unit derivative gain, ``F_d(w)``.
+    omega_c_rad_s : float
+        Gain crossover (rad/s).
+    phase_margin_deg : float
+        Phase margin (deg).
+
+    Returns
+    -------
+    FairPD
     """
     w = np.array([omega_c_rad_s], dtype=float)
     fp, fd = complex(f_p(w)[0]), complex(f_d(w)[0])
