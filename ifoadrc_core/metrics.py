@@ -47,6 +47,7 @@ class StepMetrics:
     itae: float
 
     def as_dict(self) -> dict[str, Any]:
+        """The metrics as a plain dict (field name -> value)."""
         return asdict(self)
 
 
@@ -65,7 +66,28 @@ def _first_crossing(t: np.ndarray, x: np.ndarray, level: float) -> float | None:
 def settling_time(t: np.ndarray, y: np.ndarray, reference: float, band: float, amplitude: float,
                   t_step_s: float = 0.0) -> float | None:
     """Time from ``t_step_s`` after which ``|reference - y| <= band |amplitude|`` to the end of
-    the record (the exit time is interpolated between samples); None if the last sample is out."""
+    the record (the exit time is interpolated between samples); None if the last sample is out.
+
+    Parameters
+    ----------
+    t : ndarray
+        Times (s).
+    y : ndarray
+        Response.
+    reference : float
+        Final value aimed at.
+    band : float
+        Relative band (0.02 for 2 %).
+    amplitude : float
+        Step amplitude the band refers to.
+    t_step_s : float
+        Step time (s).
+
+    Returns
+    -------
+    float or None
+        Settling time (s) after the step.
+    """
     if not band > 0:
         raise ValueError(f"band={band!r} is out of range: the settling band must be > 0")
     err = np.abs(reference - y)
@@ -88,6 +110,25 @@ def step_metrics(t_s: np.ndarray, y: np.ndarray, reference: float = 1.0, y0: flo
 
     Samples before ``t_step_s`` are ignored. tail_fraction: share of the record (after the step)
     averaged for the final value (at least one sample).
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Times (s).
+    y : ndarray
+        Response.
+    reference : float
+        Step target.
+    y0 : float
+        Value before the step.
+    t_step_s : float
+        Step time (s).
+    tail_fraction : float
+        Share of the record averaged for the final value.
+
+    Returns
+    -------
+    StepMetrics
     """
     t = np.asarray(t_s, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -127,7 +168,19 @@ def step_metrics(t_s: np.ndarray, y: np.ndarray, reference: float = 1.0, y0: flo
 
 
 def overshoot_fluctuation(peaks: Iterable[float], reference: float) -> float:
-    """``(max M_K - min M_K) / reference`` (Section V) over the peaks M_K of the gain scales."""
+    """``(max M_K - min M_K) / reference`` (Section V) over the peaks M_K of the gain scales.
+
+    Parameters
+    ----------
+    peaks : iterable of float
+        Peaks M_K.
+    reference : float
+        Step target.
+
+    Returns
+    -------
+    float
+    """
     p = [float(x) for x in peaks]
     if not p:
         raise ValueError("peaks is empty: need the peak M_K of at least one gain scale")
@@ -169,7 +222,22 @@ FLUCTUATION_COLUMNS: tuple[Column, ...] = (
 
 
 def step_row(algorithm: str, gain_scale: float, m: StepMetrics, **extra: Any) -> dict[str, Any]:
-    """A table row ``{algorithm, gain_scale, <StepMetrics fields>, **extra}``."""
+    """A table row ``{algorithm, gain_scale, <StepMetrics fields>, **extra}``.
+
+    Parameters
+    ----------
+    algorithm : str
+        ``io``, ``fo`` or ``ifo``.
+    gain_scale : float
+        K.
+    m : StepMetrics
+    **extra
+        Further columns.
+
+    Returns
+    -------
+    dict
+    """
     return {"algorithm": algorithm, "gain_scale": float(gain_scale), **m.as_dict(), **extra}
 
 
@@ -184,7 +252,19 @@ def _cell(value: Any, col: Column) -> str:
 
 
 def render_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[Column] = STEP_COLUMNS) -> str:
-    """A GitHub Markdown table of ``rows`` (numbers right-aligned)."""
+    """A GitHub Markdown table of ``rows`` (numbers right-aligned).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Table rows.
+    columns : sequence of Column
+        Keys, headers and formats.
+
+    Returns
+    -------
+    str
+    """
     head = "| " + " | ".join(c.header for c in columns) + " |"
     align = "|" + "|".join(":---" if not c.fmt else "---:" for c in columns) + "|"
     body = ["| " + " | ".join(_cell(r.get(c.key), c) for c in columns) + " |" for r in rows]
@@ -192,7 +272,19 @@ def render_markdown(rows: Sequence[dict[str, Any]], columns: Sequence[Column] = 
 
 
 def render_csv(rows: Sequence[dict[str, Any]], columns: Sequence[Column] = STEP_COLUMNS) -> str:
-    """CSV with the row keys as header; full precision, empty cells for None."""
+    """CSV with the row keys as header; full precision, empty cells for None.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Table rows.
+    columns : sequence of Column
+        Keys and headers.
+
+    Returns
+    -------
+    str
+    """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow([c.key for c in columns])

@@ -29,7 +29,17 @@ class ContinuousOperator:
         self._cache: dict[float, np.ndarray] = {}
 
     def at(self, w_rad_s: np.ndarray) -> "ContinuousOperator":
-        """The operator on another frequency grid."""
+        """The operator on another frequency grid.
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ContinuousOperator
+        """
         return ContinuousOperator(w_rad_s)
 
     def __call__(self, r: float) -> np.ndarray:
@@ -86,7 +96,17 @@ class DiscreteOperator:
         self.filters: dict[float, object] = {}
 
     def at(self, w_rad_s: np.ndarray) -> "DiscreteOperator":
-        """The same discretized operators on another frequency grid (filters are shared)."""
+        """The same discretized operators on another frequency grid (filters are shared).
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        DiscreteOperator
+        """
         new = object.__new__(DiscreteOperator)
         new.__dict__.update(self.__dict__)
         new.w_rad_s = np.asarray(w_rad_s, dtype=float)

@@ -24,7 +24,21 @@ FracPoly = dict[Fraction, float]
 
 
 def as_rational(x: float, name: str = "gamma", max_denominator: int = MAX_DENOMINATOR) -> Fraction:
-    """``x`` as a fraction p/q with q <= max_denominator, or ValueError."""
+    """``x`` as a fraction p/q with q <= max_denominator, or ValueError.
+
+    Parameters
+    ----------
+    x : float
+        The value.
+    name : str
+        Its name in the error.
+    max_denominator : int
+        Largest denominator q.
+
+    Returns
+    -------
+    Fraction
+    """
     f = Fraction(x).limit_denominator(max_denominator)
     if abs(float(f) - x) > 1e-12 * max(1.0, abs(x)):
         raise ValueError(f"{name}={x!r} is not a simple rational: need p/q with q <= {max_denominator}")
@@ -53,7 +67,19 @@ def _sum(*polys: FracPoly) -> FracPoly:
 
 
 def evaluate(poly: FracPoly, s: np.ndarray) -> np.ndarray:
-    """Value of ``sum c_e s^e`` (principal branch) at complex ``s``."""
+    """Value of ``sum c_e s^e`` (principal branch) at complex ``s``.
+
+    Parameters
+    ----------
+    poly : FracPoly
+        ``{exponent: coefficient}``.
+    s : ndarray, complex
+        Points of the s-plane.
+
+    Returns
+    -------
+    ndarray, complex
+    """
     s = np.asarray(s, dtype=complex)
     return sum(c * s ** float(e) for e, c in poly.items())
 
@@ -88,6 +114,22 @@ def commensurate_stability(poly: FracPoly, q: int | None = None, criterion: str 
 
     q: commensurate denominator (default: least common denominator of the exponents; any
     multiple gives the same verdict). Raises ValueError if the degree exceeds ``max_degree``.
+
+    Parameters
+    ----------
+    poly : FracPoly
+        ``{exponent: coefficient}`` with rational exponents.
+    q : int, optional
+        Commensurate denominator.
+    criterion : str
+        Label of the result.
+    max_degree : int
+        Largest polynomial degree in w.
+
+    Returns
+    -------
+    FractionalStability
+        The roots in w, the sector test and the verdict.
     """
     poly = {e: c for e, c in poly.items() if c != 0.0}
     if not poly:
@@ -135,7 +177,18 @@ def _ifo_parts(loop: ADRCLoop) -> tuple[Fraction, Fraction, int, int]:
 
 def eso_characteristic(loop: ADRCLoop) -> FracPoly:
     """``lambda(s) = s^{nu+gamma} (s^{n gamma} + sum_{i<n} beta_i s^{(n-i) gamma}) + beta_n s^gamma
-    + beta_{n+1}``, ``nu = m - n gamma`` (``eq_32_``, the IFO-ESO error dynamics ``eq_30_``)."""
+    + beta_{n+1}``, ``nu = m - n gamma`` (``eq_32_``, the IFO-ESO error dynamics ``eq_30_``).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+
+    Returns
+    -------
+    FracPoly
+        ``{exponent: coefficient}``.
+    """
     g, nu, m, n = _ifo_parts(loop)
     beta = loop.gains
     inner: FracPoly = {n * g: 1.0}
@@ -150,7 +203,18 @@ def eso_characteristic(loop: ADRCLoop) -> FracPoly:
 def closed_loop_characteristic(loop: ADRCLoop) -> FracPoly:
     """``P(s)`` of Theorem ``th_closed-loop`` (``eq-19`` with ``w^{q1 q2} = s``):
     ``s^gamma (sum_{i<m} a_i s^i) (k_p + sum kd_i s^i + s^{n gamma} + sum_{i<=n} beta_i s^{(n-i) gamma})
-    + (s^{n gamma} + k_p + sum kd_i s^i) lambda(s)``. Requires ``b = b0`` (the theorem's case)."""
+    + (s^{n gamma} + k_p + sum kd_i s^i) lambda(s)``. Requires ``b = b0`` (the theorem's case).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+
+    Returns
+    -------
+    FracPoly
+        ``{exponent: coefficient}``.
+    """
     g, nu, m, n = _ifo_parts(loop)
     if loop.plant_b != loop.b0:
         raise ValueError(f"plant_b={loop.plant_b!r} != b0={loop.b0!r}: Theorem th_closed-loop assumes b = b0")
@@ -171,7 +235,20 @@ def closed_loop_characteristic(loop: ADRCLoop) -> FracPoly:
 def theorem_eso(loop: ADRCLoop, max_degree: int = MAX_DEGREE) -> FractionalStability:
     """Theorem ``th_IFO-ESO``: the IFO-ESO error dynamics (``eq_30_``) are BIBO stable iff the
     roots of ``eq_32_`` in ``w = s^(1/q)`` lie in ``|arg w| > pi/(2q)`` (checked exactly here;
-    the paper argues it holds for every ``w_o > 0`` with bandwidth gains)."""
+    the paper argues it holds for every ``w_o > 0`` with bandwidth gains).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    max_degree : int
+        Largest polynomial degree in w.
+
+    Returns
+    -------
+    FractionalStability
+        The roots in w, the sector test and the verdict.
+    """
     return commensurate_stability(eso_characteristic(loop), criterion="th_IFO-ESO (eq_32_)",
                                   max_degree=max_degree)
 
@@ -181,7 +258,22 @@ def theorem_closed_loop(loop: ADRCLoop, paper_q: bool = False,
     """Theorem ``th_closed-loop``: roots of ``eq-19`` in w with ``|arg w| > pi/(2 q)``.
 
     paper_q: use the paper's ``q = q1 q2`` (``nu = p1/q1``, ``gamma = p2/q2``) instead of the
-    least common denominator (same verdict, larger degree)."""
+    least common denominator (same verdict, larger degree).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    paper_q : bool
+        Use q = q1 q2 of the paper.
+    max_degree : int
+        Largest polynomial degree in w.
+
+    Returns
+    -------
+    FractionalStability
+        The roots in w, the sector test and the verdict.
+    """
     poly = closed_loop_characteristic(loop)
     q = None
     if paper_q:
@@ -196,7 +288,18 @@ def theorem_closed_loop(loop: ADRCLoop, paper_q: bool = False,
 
 def routh_first_column(coeffs: list[float] | np.ndarray) -> np.ndarray:
     """First column of the Routh array of ``c_0 s^N + c_1 s^{N-1} + ... + c_N`` (no special
-    cases: a zero pivot gives inf/nan, which counts as not stable)."""
+    cases: a zero pivot gives inf/nan, which counts as not stable).
+
+    Parameters
+    ----------
+    coeffs : sequence of float
+        ``c_0 .. c_N``, highest power first.
+
+    Returns
+    -------
+    ndarray
+        The first column (all > 0: stable).
+    """
     c = np.asarray(coeffs, dtype=float)
     N = c.size - 1
     width = N // 2 + 1
@@ -234,7 +337,24 @@ def proposition_stable(a0: float, a1: float, kp: float, omega_o: float) -> Propo
 
     Printed ``N6`` has ``- 3 a1 a0 kp - 9 a0 kp`` where the Routh array gives
     ``- 3 a1 a0 kp w_o - 9 a0 kp w_o^2`` (``D7``, which is ``N6/w_o``, is printed right); the two
-    agree when ``a0 = 0`` (Section V)."""
+    agree when ``a0 = 0`` (Section V).
+
+    Parameters
+    ----------
+    a0 : float
+        Plant coefficient a_0.
+    a1 : float
+        Plant coefficient a_1.
+    kp : float
+        Proportional gain K_fp.
+    omega_o : float
+        Observer bandwidth (rad/s).
+
+    Returns
+    -------
+    PropositionCheck
+        Each printed condition, its value and the verdict.
+    """
     w = omega_o
     A = (1 + kp + 3 * (1 + kp) * w,
          a1 * (1 + kp + 3 * w + 3 * w ** 2),
@@ -279,6 +399,18 @@ def proposition_stable(a0: float, a1: float, kp: float, omega_o: float) -> Propo
 
 def discrete_loop_stability(controller: SS, plant: SS) -> DiscreteStability:
     """Eigenvalues of the composed discrete closed loop of ``controller`` (``[r, y] -> u``, e.g.
-    ``ADRCController.linear_realization()``) and a discrete ``plant`` (e.g. ZOH)."""
+    ``ADRCController.linear_realization()``) and a discrete ``plant`` (e.g. ZOH).
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    plant : SS
+        Discrete plant with inputs ``[u]`` or ``[u, d]`` and output y.
+
+    Returns
+    -------
+    DiscreteStability
+    """
     A, _, _, _ = feedback_compose(controller, plant)
     return discrete_stability(A)

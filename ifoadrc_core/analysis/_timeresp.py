@@ -20,7 +20,23 @@ from ._loop import ADRCLoop, solve_loop_at
 def invert_laplace(F: Callable[[np.ndarray], np.ndarray], t_end_s: float, terms: int = 2 ** 16,
                    a_T: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
     """Samples ``(t, f(t))`` on ``[0, t_end_s]`` (``terms/2`` points) of the inverse Laplace
-    transform of ``F`` (a vectorized function of complex s, analytic for ``Re s > 0``)."""
+    transform of ``F`` (a vectorized function of complex s, analytic for ``Re s > 0``).
+
+    Parameters
+    ----------
+    F : callable
+        ``F(s)`` vectorized over complex s.
+    t_end_s : float
+        End of the interval (s).
+    terms : int
+        Fourier terms (``terms/2`` output samples).
+    a_T : float
+        Product of the abscissa a and the period (accuracy against aliasing).
+
+    Returns
+    -------
+    (t, f) : tuple of ndarray
+    """
     if not t_end_s > 0:
         raise ValueError(f"t_end_s={t_end_s!r} is out of range: need t_end_s > 0")
     if terms < 16 or terms & (terms - 1):
@@ -41,7 +57,21 @@ def step_response(loop: ADRCLoop, t_end_s: float, terms: int = 2 ** 15) -> tuple
     """Unit-step response ``y(t)`` of the continuous closed loop ``Y/R`` (``loop_response``'s
     ``closed_loop``) on ``[0, t_end_s]``, by :func:`invert_laplace` of ``T(s)/s``
     (``terms/2`` samples; ~1e-6 absolute for the Section V loops, whose ``T(s)/s`` decays like
-    ``s^-2.5`` or faster)."""
+    ``s^-2.5`` or faster).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    t_end_s : float
+        End of the interval (s).
+    terms : int
+        Fourier terms (``terms/2`` output samples).
+
+    Returns
+    -------
+    (t, y) : tuple of ndarray
+    """
     def F(s: np.ndarray) -> np.ndarray:
         return solve_loop_at(loop, s, mode="closed", refine=0).transfer("y", "r") / s
 

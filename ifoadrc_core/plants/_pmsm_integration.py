@@ -20,7 +20,18 @@ __all__ = ["etd_tables", "etd2_advance", "rk4_advance", "expm_taylor"]
 def expm_taylor(m):
     """e^M by scaling and squaring with a degree-18 Taylor polynomial (scaled norm <= 0.5:
     truncation < 1e-22 relative). For the small, well-scaled matrices here it agrees with
-    ``scipy.linalg.expm`` to rounding and is much cheaper to call per motor build."""
+    ``scipy.linalg.expm`` to rounding and is much cheaper to call per motor build.
+
+    Parameters
+    ----------
+    m : ndarray, shape (k, k)
+        The matrix.
+
+    Returns
+    -------
+    ndarray, shape (k, k)
+        e^M.
+    """
     norm = float(np.max(np.sum(np.abs(m), axis=1)))
     s = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
     a = m / (2.0 ** s)
@@ -37,7 +48,22 @@ def expm_taylor(m):
 def etd_tables(coef: tuple[float, ...], h: float, free: float) -> tuple[float, ...]:
     """Entries of Φ = e^{Ah}, Γ1 = ∫_0^h e^{As} ds and Γ2 = (1/h)∫_0^h e^{As}(h - s) ds that the
     step uses: (Φ, Γ1, Γ2) of the i_d row, then for each of Φ, Γ1, Γ2 the (i_q, ω, θ) rows
-    against the (i_q, ω) columns. One 12x12 matrix exponential (:func:`expm_taylor`)."""
+    against the (i_q, ω) columns. One 12x12 matrix exponential (:func:`expm_taylor`).
+
+    Parameters
+    ----------
+    coef : tuple of float
+        Model coefficients (see the module docstring).
+    h : float
+        Step (s).
+    free : float
+        1 (free rotor) or 0 (speed held).
+
+    Returns
+    -------
+    tuple of float
+        The table entries ``etd2_advance`` reads.
+    """
     rd, _, rq, _, ce, kt, _, bj, _ = coef
     a = np.zeros((4, 4))
     a[0, 0] = -rd
@@ -58,7 +84,32 @@ def etd_tables(coef: tuple[float, ...], h: float, free: float) -> tuple[float, .
 
 def etd2_advance(tab: tuple[float, ...], coef: tuple[float, ...], x: tuple[float, float, float, float],
                  a: float, c: float, tl: float, free: float, substeps: int) -> tuple[float, float, float, float]:
-    """ETD2RK steps: predictor with N held, corrector with N varying linearly over the step."""
+    """ETD2RK steps: predictor with N held, corrector with N varying linearly over the step.
+
+    Parameters
+    ----------
+    tab : tuple of float
+        ``etd_tables`` of the step.
+    coef : tuple of float
+        Model coefficients.
+    x : tuple of float
+        State (i_d, i_q, ω_m, θ_m).
+    a : float
+        u_d / L_d.
+    c : float
+        u_q / L_q.
+    tl : float
+        (T_L + friction) / J.
+    free : float
+        1 (free rotor) or 0 (speed held).
+    substeps : int
+        Steps per call.
+
+    Returns
+    -------
+    tuple of float
+        The new state (i_d, i_q, ω_m, θ_m).
+    """
     cdq, cqd, krel = coef[1], coef[3], coef[6]
     (pdd, gdd, hdd, pqq, pqw, pwq, pww, ptq, ptw, gqq, gqw, gwq, gww, gtq, gtw,
      hqq, hqw, hwq, hww, htq, htw) = tab
@@ -85,7 +136,32 @@ def etd2_advance(tab: tuple[float, ...], coef: tuple[float, ...], x: tuple[float
 
 def rk4_advance(coef: tuple[float, ...], x: tuple[float, float, float, float], a: float, c: float, tl: float,
                 free: float, h: float, substeps: int) -> tuple[float, float, float, float]:
-    """Classic RK4 steps of size h on the nonlinear dq model."""
+    """Classic RK4 steps of size h on the nonlinear dq model.
+
+    Parameters
+    ----------
+    coef : tuple of float
+        Model coefficients.
+    x : tuple of float
+        State (i_d, i_q, ω_m, θ_m).
+    a : float
+        u_d / L_d.
+    c : float
+        u_q / L_q.
+    tl : float
+        (T_L + friction) / J.
+    free : float
+        1 (free rotor) or 0 (speed held).
+    h : float
+        Step (s).
+    substeps : int
+        Steps per call.
+
+    Returns
+    -------
+    tuple of float
+        The new state (i_d, i_q, ω_m, θ_m).
+    """
     rd, cdq, rq, cqd, ce, kt, krel, bj, _ = coef
     h2, h6 = 0.5 * h, h / 6.0
     i_d, i_q, w, th = x

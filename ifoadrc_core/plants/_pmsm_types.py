@@ -79,7 +79,17 @@ class PMSMParams:
         return self.lq_H / self.rs_ohm
 
     def scaled(self, **factors: float) -> "PMSMParams":
-        """Copy with fields multiplied, e.g. ``scaled(j_kg_m2=2.0, rs_ohm=1.3)``."""
+        """Copy with fields multiplied, e.g. ``scaled(j_kg_m2=2.0, rs_ohm=1.3)``.
+
+        Parameters
+        ----------
+        **factors : float
+            Field names and the factors they are multiplied by.
+
+        Returns
+        -------
+        PMSMParams
+        """
         return replace(self, **{k: getattr(self, k) * v for k, v in factors.items()})
 
 
