@@ -13,12 +13,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._loop import ADRCLoop, loop_response
-from ._lti import SS, as_ss, dc_gain, feedback_compose, plant_ss_zoh, ss_freqresp
+from ..statespace import SS, as_ss, dc_gain, feedback_compose, ss_freqresp
+from ._lti import plant_ss_zoh
 from ._margins import Margins, margin
 
 
 def plant_with_disturbance_zoh(loop: ADRCLoop, ts_s: float) -> SS:
-    """ZOH plant of ``loop`` with inputs ``[u, d]`` (``y^(m) = ... + b u + d``, ``eq_7``)."""
+    """ZOH plant of ``loop`` with inputs ``[u, d]`` (``y^(m) = ... + b u + d``, ``eq_7``).
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    ts_s : float
+        Sample period (s).
+
+    Returns
+    -------
+    SS
+        Inputs ``[u, d]``, output y.
+    """
     A, B, C, D = plant_ss_zoh(loop.plant_b, loop.plant_a, ts_s)
     return A, np.hstack([B, B / loop.plant_b]), C, np.hstack([D, D / loop.plant_b])
 
@@ -43,30 +57,64 @@ class DiscreteLoopResponse:
 
 
 def discrete_loop_response(controller: SS, plant: SS, ts_s: float, w_rad_s: np.ndarray) -> DiscreteLoopResponse:
-    """Frequency responses of the composed discrete loop (``plant`` inputs ``[u]`` or ``[u, d]``)."""
+    """Frequency responses of the composed discrete loop (``plant`` inputs ``[u]`` or ``[u, d]``).
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    plant : SS
+        Discrete plant with inputs ``[u]`` or ``[u, d]`` and output y.
+    ts_s : float
+        Sample period (s).
+    w_rad_s : ndarray
+        Frequencies (rad/s).
+
+    Returns
+    -------
+    DiscreteLoopResponse
+    """
     w = np.atleast_1d(np.asarray(w_rad_s, dtype=float))
     cl = feedback_compose(controller, plant)
     H = ss_freqresp(cl, w, ts_s)
     K = ss_freqresp(controller, w, ts_s)
     Ap, Bp, Cp, Dp = as_ss(plant)
-    G = ss_freqresp((Ap, Bp[:, :1], Cp, Dp[:, :1]), w, ts_s)[:, 0, 0]
-    dist = H[:, 0, 1] if H.shape[2] > 1 else np.full(w.shape, np.nan + 0j)
-    return DiscreteLoopResponse(w, float(ts_s), H[:, 0, 0], dist, -K[:, 0, 1] * G,
-                                K[:, 0, 0], K[:, 0, 1], G)
+    G = ss_freqresp((Ap, Bp[:, :1], Cp, Dp[:, :1]), w, ts_s)[0, 0]
+    dist = H[0, 1] if H.shape[1] > 1 else np.full(w.shape, np.nan + 0j)
+    return DiscreteLoopResponse(w, float(ts_s), H[0, 0], dist, -K[0, 1] * G,
+                                K[0, 0], K[0, 1], G)
 
 
 def discrete_margins(controller: SS, plant: SS, ts_s: float, w_min_rad_s: float = 1e-1,
                      w_max_rad_s: float | None = None) -> Margins:
     """Margins of the discrete loop gain at the plant input, ``-C_y(z) G(z)``, searched up to
-    ``w_max`` (default 0.999 of Nyquist)."""
+    ``w_max`` (default 0.999 of Nyquist).
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    plant : SS
+        Discrete plant with inputs ``[u]`` or ``[u, d]`` and output y.
+    ts_s : float
+        Sample period (s).
+    w_min_rad_s : float
+        Lower end of the search (rad/s).
+    w_max_rad_s : float, optional
+        Upper end of the search (rad/s), at most 0.999 of Nyquist.
+
+    Returns
+    -------
+    Margins
+    """
     nyq = math.pi / ts_s
     w_max = 0.999 * nyq if w_max_rad_s is None else min(w_max_rad_s, 0.999 * nyq)
     Ap, Bp, Cp, Dp = as_ss(plant)
     pu = (Ap, Bp[:, :1], Cp, Dp[:, :1])
 
     def L(w: np.ndarray) -> np.ndarray:
-        K = ss_freqresp(controller, w, ts_s)[:, 0, 1]
-        return -K * ss_freqresp(pu, w, ts_s)[:, 0, 0]
+        K = ss_freqresp(controller, w, ts_s)[0, 1]
+        return -K * ss_freqresp(pu, w, ts_s)[0, 0]
 
     return margin(L, w_min_rad_s, w_max)
 
@@ -96,7 +144,25 @@ def discrete_steady_state(controller: SS, loop: ADRCLoop, ts_s: float, tol_ref: 
 
     The DC solve is equilibrated and refined; loops with poles within ~1e-6 of z = 1 (Oustaloup
     bands reaching 0.01 rad/s) still carry a relative rounding of a few 1e-6 in y/r, hence the
-    default ``tol_ref``; the disturbance gain separates the realizations by > 10 decades."""
+    default ``tol_ref``; the disturbance gain separates the realizations by > 10 decades.
+
+    Parameters
+    ----------
+    controller : SS
+        Discrete controller with inputs ``[r, y]`` and output u (``ADRCController.linear_realization``).
+    loop : ADRCLoop
+        The loop.
+    ts_s : float
+        Sample period (s).
+    tol_ref : float
+        Tolerance of ``y/r = 1`` at DC.
+    tol_dist : float
+        Tolerance of ``y/d = 0`` at DC.
+
+    Returns
+    -------
+    SteadyState
+    """
     cl = feedback_compose(controller, plant_with_disturbance_zoh(loop, ts_s))
     g = dc_gain(cl, ts_s)
     kdc = dc_gain(controller, ts_s)
@@ -106,7 +172,19 @@ def discrete_steady_state(controller: SS, loop: ADRCLoop, ts_s: float, tol_ref: 
 
 
 def continuous_steady_state(loop: ADRCLoop, w_low_rad_s: float = 1e-7) -> SteadyState:
-    """The same quantities for the continuous loop, read at a very low frequency."""
+    """The same quantities for the continuous loop, read at a very low frequency.
+
+    Parameters
+    ----------
+    loop : ADRCLoop
+        The loop.
+    w_low_rad_s : float
+        Frequency standing in for DC (rad/s).
+
+    Returns
+    -------
+    SteadyState
+    """
     r = loop_response(loop, np.array([w_low_rad_s]))
     ref, dist = complex(r.closed_loop[0]), complex(r.disturbance[0])
     return SteadyState(ref.real, 1.0 - ref.real, abs(dist), bool(abs(dist) < 1e-6), bool(abs(1 - ref) < 1e-4),

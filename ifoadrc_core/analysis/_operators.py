@@ -9,6 +9,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..fractional import discretize
+
 Operator = Callable[[float], np.ndarray]
 
 
@@ -27,7 +29,17 @@ class ContinuousOperator:
         self._cache: dict[float, np.ndarray] = {}
 
     def at(self, w_rad_s: np.ndarray) -> "ContinuousOperator":
-        """The operator on another frequency grid."""
+        """The operator on another frequency grid.
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ContinuousOperator
+        """
         return ContinuousOperator(w_rad_s)
 
     def __call__(self, r: float) -> np.ndarray:
@@ -84,7 +96,17 @@ class DiscreteOperator:
         self.filters: dict[float, object] = {}
 
     def at(self, w_rad_s: np.ndarray) -> "DiscreteOperator":
-        """The same discretized operators on another frequency grid (filters are shared)."""
+        """The same discretized operators on another frequency grid (filters are shared).
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        DiscreteOperator
+        """
         new = object.__new__(DiscreteOperator)
         new.__dict__.update(self.__dict__)
         new.w_rad_s = np.asarray(w_rad_s, dtype=float)
@@ -94,8 +116,6 @@ class DiscreteOperator:
 
     def _discrete(self, r: float) -> np.ndarray:
         if r not in self.filters:
-            from ifoadrc_core.fractional import discretize
-
             self.filters[r] = discretize(r, self.ts_s, method=self.method, order=self.order, **self.options)
         return np.asarray(self.filters[r].freqresp(self.w_rad_s), dtype=complex)
 

@@ -1,4 +1,4 @@
-"""Discrete-time approximations of the fractional operator s^r (issue 2, items 3-4).
+"""Discrete-time approximations of the fractional operator s^r.
 
     s^r = s^k * s^(r - k),   k = trunc(r),   0 <= |r - k| < 1,
 
@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from ._checks import check_band, check_choice, check_int, check_positive, check_r, check_ts
+from ..validation import check_choice, check_int, check_positive
+from ._checks import check_band, check_r, check_ts
 from ._filter import FractionalFilter
 from ._gl import gl_weights
 from ._integer import INTEGER_RULES, integer_sections
@@ -53,8 +54,18 @@ OPTIONS = {
 def default_oustaloup_band(ts_s: float) -> tuple[float, float]:
     """Default Oustaloup band (w_b, w_h) = (0.01, 0.8 pi/ts) rad/s.
 
-    Chosen (measured, ``ifoadrc accuracy``) so that N = 7 meets 0.5 dB / 3 deg over 1-1000 rad/s at
-    8 kHz: the edge errors stay two decades below 1 rad/s and above 1000 rad/s is ~1.3 decades.
+    With N = 7 at 8 kHz the error is within 0.5 dB / 3 deg over 1-1000 rad/s (``ifoadrc accuracy``):
+    the band edges lie two decades below 1 rad/s and about 1.3 decades above 1000 rad/s.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sampling period (s).
+
+    Returns
+    -------
+    tuple of float
+        ``(w_b, w_h)`` in rad/s.
     """
     return 0.01, 0.8 * math.pi / ts_s
 
@@ -68,6 +79,24 @@ def discretize(r: float, ts_s: float, method: str = "irid", order: int | None = 
     ``INTEGER_RULES`` (default ``"bdf2"``). Raises ``ValueError`` (one line: argument, value,
     allowed range) for bad arguments, an unstable fractional part (a pole with |z| >= 1) or an
     IRID differentiator whose fit is not minimum phase.
+
+    Parameters
+    ----------
+    r : float
+        Order of s^r (real, nonzero).
+    ts_s : float
+        Sampling period (s).
+    method : {"irid", "oustaloup", "gl"}
+        Discretization of the fractional part.
+    order : int, optional
+        IIR order N of ``irid``/``oustaloup`` (2..12, default 7); not for ``gl``.
+    **options
+        ``window``, ``h0`` (irid), ``band``, ``prewarp_rad_s`` (oustaloup), ``memory`` (gl),
+        ``integer_rule`` (all).
+
+    Returns
+    -------
+    FractionalFilter
     """
     r = check_r(r)
     ts_s = check_ts(ts_s)
@@ -89,18 +118,21 @@ def discretize(r: float, ts_s: float, method: str = "irid", order: int | None = 
             raise ValueError(f"order={order!r} is out of range: method 'gl' has no IIR order; "
                              f"give memory (an integer in {MEMORY_RANGE[0]}..{MEMORY_RANGE[1]})")
         memory = check_int("memory", options.get("memory", DEFAULT_MEMORY), *MEMORY_RANGE,
-                           "the Grünwald–Letnikov memory (samples)")
+                           "the Grünwald–Letnikov memory (samples) must be an integer in "
+                           f"{MEMORY_RANGE[0]}..{MEMORY_RANGE[1]}", integral_float=True)
         resolved["memory"] = memory
         order = memory
         frac_sos = np.zeros((0, 6))
         if rf != 0.0:
             fir = gl_weights(rf, memory) * ts_s ** (-rf)
     else:
-        order = check_int("order", 7 if order is None else order, *ORDER_RANGE, "the IIR order")
+        order = check_int("order", 7 if order is None else order, *ORDER_RANGE,
+                          f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}", integral_float=True)
         if method == "irid":
             a = abs(rf)
             window = check_int("window", options.get("window", 200), 2 * order + 2, WINDOW_MAX,
-                               f"the IRID window (samples, >= 2*order+2 for order={order})")
+                               f"the IRID window (samples, >= 2*order+2 for order={order}) must be an integer in "
+                               f"{2 * order + 2}..{WINDOW_MAX}", integral_float=True)
             h0_default = (7.0 * ts_s / 8.0) ** a if rf != 0.0 else 1.0
             h0 = check_positive("h0", options.get("h0", h0_default), "the IRID h[0]")
             resolved.update(window=window, h0=h0)

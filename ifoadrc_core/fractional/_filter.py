@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from ..statespace import series
+
 __all__ = ["FractionalFilter"]
 
 #: Largest FIR memory for which dense ss/poles/zeros are formed (a (M-1)x(M-1) matrix).
@@ -87,20 +89,6 @@ def _step_source(sos: np.ndarray, orders: list[int], offset: int, gain: float, f
         k += o
     lines.append(f"    return {_sum([_term(gain, 'x')])}")
     return "\n".join(lines)
-
-
-def _series(first: tuple, second: tuple) -> tuple:
-    """State-space of ``second`` after ``first`` (states stacked [first, second])."""
-    A1, B1, C1, D1 = first
-    A2, B2, C2, D2 = second
-    n1, n2 = A1.shape[0], A2.shape[0]
-    A = np.zeros((n1 + n2, n1 + n2))
-    A[:n1, :n1] = A1
-    A[n1:, :n1] = B2 @ C1
-    A[n1:, n1:] = A2
-    B = np.vstack([B1, B2 @ D1])
-    C = np.hstack([D2 @ C1, C2])
-    return A, B, C, D2 @ D1
 
 
 def _section_ss(sec: np.ndarray, o: int) -> tuple:
@@ -221,6 +209,16 @@ class FractionalFilter:
 
         Equals repeated :meth:`step` (to rounding, ~1e-12 relative): FIR by direct convolution
         (FFT convolution for M*len(x) > 5e7), sections by ``scipy.signal.sosfilt`` with ``zi``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N,)
+            Input block.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Output block.
         """
         x = np.asarray(x, dtype=float)
         if x.ndim != 1:
@@ -255,7 +253,17 @@ class FractionalFilter:
         return v * self.gain if self.gain != 1.0 else np.array(v, dtype=float)
 
     def impulse(self, n: int) -> np.ndarray:
-        """First n samples of the impulse response (from rest; does not touch this filter's state)."""
+        """The impulse response from rest (this filter's state is not touched).
+
+        Parameters
+        ----------
+        n : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
         x = np.zeros(int(n))
         x[0] = 1.0
         return self._fresh().filter(x)
@@ -277,7 +285,18 @@ class FractionalFilter:
         return self._fir
 
     def freqresp(self, w_rad_s: np.ndarray | float) -> np.ndarray:
-        """Discrete frequency response H(e^{j w ts}) at angular frequencies w (rad/s)."""
+        """Discrete frequency response ``H(e^{j w ts})``.
+
+        Parameters
+        ----------
+        w_rad_s : float or ndarray
+            Angular frequencies (rad/s).
+
+        Returns
+        -------
+        complex or ndarray, complex
+            H at ``w_rad_s`` (inf on an integrator pole).
+        """
         w = np.asarray(w_rad_s, dtype=float)
         zinv = np.exp(-1j * w * self.ts_s)
         h = np.full(w.shape, self.gain, dtype=complex)
@@ -314,7 +333,7 @@ class FractionalFilter:
             parts += [_section_ss(sec, o) for sec, o in zip(self._sos, self._orders)]
             sys = (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1))
             for p in parts:
-                sys = _series(sys, p)
+                sys = series(sys, p)
             A, B, C, D = sys
             self._ss = (A, B, C * self.gain, D * self.gain)
             for m in self._ss:

@@ -5,7 +5,7 @@ Continuous-time model (amplitude-invariant Park transform, SI units):
     L_d di_d/dt = u_d - R_s i_d + ω_e L_q i_q
     L_q di_q/dt = u_q - R_s i_q - ω_e L_d i_d - ω_e ψ_f          (`eq_100`: E = ω_e ψ_f = C_e n)
     T_e = 1.5 p (ψ_f i_q + (L_d - L_q) i_d i_q)
-    J dω_m/dt = T_e - B ω_m - T_c sign(ω_m) - T_L(t)              (`eq_101` in SI, see motors.py)
+    J dω_m/dt = T_e - B ω_m - T_c sign(ω_m) - T_L(t)              (`eq_101` in SI, see ``plants._motors``)
     dθ_m/dt = ω_m,   ω_e = p ω_m
 
 Inverter: average model; the applied voltage is the command projected onto the circle
@@ -24,7 +24,7 @@ ramps are exact; ``substeps`` steps per period):
   the second-order exponential Runge-Kutta scheme of Cox & Matthews (ETD2RK): predictor with N
   held, corrector with N varying linearly over the step. Exact where N = 0 (locked rotor,
   ideal-current mechanics); otherwise O(h^3) local error in the ω_e·i terms (tested against RK4).
-* ``integrator="rk4"``: classic RK4 on the full nonlinear model (reference, ~2.5x slower).
+* ``integrator="rk4"``: classic RK4 on the full nonlinear model (the reference integrator).
 
 The ideal current mode integrates the (then linear) mechanics exactly. Coulomb friction uses the friction
 sign of the start of the step, stops the rotor when ω_m would cross zero, and holds it while
@@ -42,9 +42,10 @@ import random
 from dataclasses import fields, replace
 from typing import Callable, Union
 
+from ..validation import check_positive
+from ._motors import MOTOR_60ST_M00630C
 from ._pmsm_integration import etd2_advance, etd_tables, rk4_advance
-from ._pmsm_types import (RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand,
-                          check_positive)
+from ._pmsm_types import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand
 
 __all__ = [
     "PMSM",
@@ -66,7 +67,7 @@ class PMSM:
 
     Parameters
     ----------
-    params : motor (default: ``ifoadrc_core.motors.MOTOR_60ST_M00630C``).
+    params : motor (default: ``ifoadrc_core.plants.MOTOR_60ST_M00630C``).
     sensors : sensor chain (default: ideal angle, no noise, T_i = 0.01 s).
     ts_s : plant period (s), default 62.5 µs (16 kHz).
     load_torque : T_L in N·m, a number or any function of time t_s -> N·m (see ``simulation``
@@ -97,12 +98,10 @@ class PMSM:
         integrator: str = "etd2",
     ) -> None:
         if params is None:
-            from ..motors import MOTOR_60ST_M00630C
-
             params = MOTOR_60ST_M00630C
         if not isinstance(params, PMSMParams):
             raise ValueError(f"params={params!r} is not allowed: expected a PMSMParams")
-        check_positive("ts_s", ts_s, "the plant period", "s")
+        check_positive("ts_s", ts_s, "the plant period", unit=" s")
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise ValueError(f"substeps={substeps!r} is out of range: the integration substeps must be an integer >= 1")
         if integrator not in ("etd2", "rk4"):
@@ -169,7 +168,7 @@ class PMSM:
         self._fast = (self.integrator == "etd2" and self.substeps == 1 and not self.locked_rotor
                       and p.coulomb_N_m == 0.0)
         c = self._coef
-        self._fast_tab = (c[1], c[3], c[6], 1.0 / p.ld_H, 1.0 / p.lq_H, c[8]) + self._etd[0]
+        self._fast_tab = (1.0 / p.ld_H, 1.0 / p.lq_H, c[8])
         self._counts = s.encoder_counts_per_rev
         self._rad_per_count = TWO_PI / s.encoder_counts_per_rev if s.encoder_counts_per_rev else 0.0
         self._noise = s.current_noise_std_A
@@ -230,6 +229,7 @@ class PMSM:
 
     @property
     def tick(self) -> int:
+        """Periods stepped since :meth:`reset`."""
         return self._k
 
     @property
@@ -244,10 +244,12 @@ class PMSM:
 
     @property
     def i_d_A(self) -> float:
+        """True d-axis current (A)."""
         return self._id
 
     @property
     def i_q_A(self) -> float:
+        """True q-axis current (A)."""
         return self._iq
 
     @property
@@ -267,12 +269,33 @@ class PMSM:
         return 1.5 * p.pole_pairs * (p.psi_f_Wb * self._iq + (p.ld_H - p.lq_H) * self._id * self._iq)
 
     def load_torque_at(self, t_s: float) -> float:
-        """T_L(t) (N·m)."""
+        """The load torque profile.
+
+        Parameters
+        ----------
+        t_s : float
+            Time (s).
+
+        Returns
+        -------
+        float
+            T_L(t) (N·m).
+        """
         return self._load_fn(t_s) if self._load_fn is not None else self._load_const
 
     def set_state(self, *, i_d_A: float | None = None, i_q_A: float | None = None,
                   speed_rpm: float | None = None, angle_rad: float | None = None) -> None:
-        """Overwrite parts of the true state (tests, initial conditions); sensors follow."""
+        """Overwrite parts of the true state (tests, initial conditions); sensors follow.
+
+        Parameters
+        ----------
+        i_d_A, i_q_A : float, optional
+            dq currents (A).
+        speed_rpm : float, optional
+            Mechanical speed (r/min).
+        angle_rad : float, optional
+            Cumulative mechanical angle (rad).
+        """
         if i_d_A is not None:
             self._id = float(i_d_A)
         if i_q_A is not None:
@@ -286,8 +309,14 @@ class PMSM:
         self._sample_noise()
 
     def log_row(self) -> tuple[float, float, float, float, float, float, float]:
-        """Values of ``LOG_FIELDS`` at the present tick (voltages: those of the last step; load:
-        the value the next step applies)."""
+        """The trace row at the present tick.
+
+        Returns
+        -------
+        tuple of float
+            The values of ``LOG_FIELDS`` (voltages: those of the last step; load: the value the
+            next step applies).
+        """
         i_d, i_q = self._id, self._iq
         fn = self._load_fn
         load = fn((self._k + 0.5) * self.ts_s) if fn is not None else self._load_const
@@ -296,7 +325,12 @@ class PMSM:
 
     # ------------------------------------------------------------------ per tick
     def measure(self) -> PMSMMeasurement:
-        """Sensor values at the present tick (pure: calling it twice gives the same values)."""
+        """Sensor values at the present tick (pure: calling it twice gives the same values).
+
+        Returns
+        -------
+        PMSMMeasurement
+        """
         return PMSMMeasurement(self._k * self.ts_s, self._thq_prev, self._speed_f, self._speed_raw,
                                self._id_m, self._iq_m)
 
@@ -311,12 +345,17 @@ class PMSM:
           zero current and |ω_e ψ_f| <= U_dc/√3 the diodes block (no torque, the rotor coasts);
           above that speed the bridge clamps the back-EMF (voltage U_dc/√3 along the q axis,
           a braking current flows).
+
+        Parameters
+        ----------
+        command : VoltageCommand, CurrentCommand or None
+            The command held over the period.
         """
         if self.computation_delay:
             command, self._pending = self._pending, command
         if self._fast and command.__class__ is VoltageCommand:
-            # hot path: ETD2RK, one substep, free rotor without Coulomb friction (same math as
-            # _integrate + _update_sensors, inlined: this runs 16000 times per simulated second)
+            # the common case: ETD2RK, one substep, free rotor without Coulomb friction (the
+            # arithmetic of _integrate + _update_sensors with fewer branches)
             ud = command.u_d_V  # type: ignore[union-attr]
             uq = command.u_q_V  # type: ignore[union-attr]
             m2 = ud * ud + uq * uq
@@ -326,28 +365,12 @@ class PMSM:
                 uq *= g
             self._ud = ud
             self._uq = uq
-            (cdq, cqd, krel, inv_ld, inv_lq, inv_j, pdd, gdd, hdd, pqq, pqw, pwq, pww, ptq, ptw,
-             gqq, gqw, gwq, gww, gtq, gtw, hqq, hqw, hwq, hww, htq, htw) = self._fast_tab
+            inv_ld, inv_lq, inv_j = self._fast_tab
             fn = self._load_fn
             k = self._k
             tl = (fn((k + 0.5) * self.ts_s) if fn is not None else self._load_const) * inv_j
-            i_d, i_q, w, th = self._id, self._iq, self._w, self._th
-            n_d = cdq * w * i_q
-            n_q = -cqd * w * i_d
-            n_w = krel * i_d * i_q - tl
-            vd = ud * inv_ld + n_d
-            vq = uq * inv_lq + n_q
-            d1 = pdd * i_d + gdd * vd
-            q1 = pqq * i_q + pqw * w + gqq * vq + gqw * n_w
-            w1 = pwq * i_q + pww * w + gwq * vq + gww * n_w
-            t1 = th + ptq * i_q + ptw * w + gtq * vq + gtw * n_w
-            dn_d = cdq * w1 * q1 - n_d
-            dn_q = -cqd * w1 * d1 - n_q
-            dn_w = krel * (d1 * q1 - i_d * i_q)
-            i_d = d1 + hdd * dn_d
-            i_q = q1 + hqq * dn_q + hqw * dn_w
-            w = w1 + hwq * dn_q + hww * dn_w
-            th = t1 + htq * dn_q + htw * dn_w
+            i_d, i_q, w, th = etd2_advance(self._etd[0], self._coef, (self._id, self._iq, self._w, self._th),
+                                           ud * inv_ld, uq * inv_lq, tl, 1.0, 1)
             self._id, self._iq, self._w, self._th = i_d, i_q, w, th
             self._k = k + 1
             if self._counts:

@@ -23,17 +23,26 @@ import numpy as np
 
 from ._profiles import ProfileLike, as_profile
 
-__all__ = ["ParameterChange", "Trace", "simulate"]
+__all__ = ["ScheduledChange", "Trace", "simulate"]
 
 
 @dataclass(frozen=True)
-class ParameterChange:
+class ScheduledChange:
     """Change parameters of ``target`` ("plant" or "controller") at time ``t_s``.
 
     Applied at the first tick with t_k >= t_s, before that tick's measurement: plant changes
     through ``plant.reconfigure(**changes)``, controller changes through
     ``controller.schedule(**changes)`` (taking effect at the start of that tick's step) or
     ``controller.reconfigure(**changes)``.
+
+    Parameters
+    ----------
+    t_s : float
+        Time of the change (s), >= 0.
+    target : {"plant", "controller"}
+        What changes.
+    changes : mapping
+        Parameter names and new values (names of the target's ``reconfigure``).
     """
 
     t_s: float
@@ -62,6 +71,7 @@ class Trace:
 
     @property
     def columns(self) -> list[str]:
+        """Names of the data columns (``t_s`` excluded)."""
         return list(self.data)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -77,11 +87,6 @@ class Trace:
 
     def __len__(self) -> int:
         return len(self.t_s)
-
-    def to_dict(self) -> dict[str, list[float]]:
-        out = {"t_s": self.t_s.tolist()}
-        out.update({k: v.tolist() for k, v in self.data.items()})
-        return out
 
     def __repr__(self) -> str:
         return f"Trace({len(self)} samples, columns={self.columns})"
@@ -181,7 +186,7 @@ def simulate(
     reference: ProfileLike,
     duration_s: float,
     *,
-    changes: Iterable[ParameterChange] = (),
+    changes: Iterable[ScheduledChange] = (),
     log_every: int = 1,
     meta: Mapping[str, Any] | None = None,
 ) -> Trace:
@@ -195,8 +200,15 @@ def simulate(
         ``LOG_FIELDS``, ``schedule(**)`` or ``reconfigure(**)`` for changes).
     reference : number or function of time (s) -> reference (r/min for the PMSM servo).
     duration_s : simulated time; the run has round(duration_s / ts) ticks.
-    changes : :class:`ParameterChange` list.
+    changes : :class:`ScheduledChange` list.
     log_every : keep every n-th tick in the trace.
+    meta : extra entries of ``Trace.meta``.
+
+    Returns
+    -------
+    Trace
+        ``t_s`` and the columns ``reference``, the plant's and controller's
+        ``LOG_FIELDS``, one row per kept tick.
 
     The caller resets plant and controller when a run must start from rest (``run_scenario``
     does).
@@ -210,7 +222,7 @@ def simulate(
     ref = as_profile(reference)
     k0 = int(getattr(plant, "tick", 0))
     # change schedule as tick indices
-    sched: dict[int, list[ParameterChange]] = {}
+    sched: dict[int, list[ScheduledChange]] = {}
     for ch in sorted(changes, key=lambda c: c.t_s):
         k = max(0, math.ceil(ch.t_s / ts - 1e-9) - k0)
         if k < n:

@@ -1,23 +1,21 @@
-"""Scenarios of the PMSM servo: what to run (reference, load, changes, plant variations) and
-batch runs over many of them.
+"""Scenarios of the PMSM servo: what to run (reference, load, changes, plant variations).
 
 A :class:`Scenario` builds a fresh ``PMSM`` (the *true* motor, possibly varied) and a fresh
-``SpeedServo`` (configured from the *nominal* motor), resets both, and runs ``simulate``. Batch
-runs are a plain loop over scenarios (optionally spread over worker processes): each scenario is
-an independent nonlinear simulation with its own time-varying inputs and controller.
+``SpeedServo`` (configured from the *nominal* motor), resets both, and runs ``simulate``.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
-from ..plants._pmsm import PMSM, PMSMParams, SensorParams
-from ._engine import ParameterChange, Trace, simulate
+from ..controllers import ServoConfig, SpeedServo
+from ..plants import MOTOR_60ST_M00630C, PMSM, PMSMParams, SensorParams
+from ..validation import check_rated_speed
+from ._engine import ScheduledChange, Trace, simulate
 from ._profiles import ProfileLike, Step, as_profile
-from ._servo import ServoConfig, SpeedServo
 
-__all__ = ["Scenario", "run_scenario", "run_batch"]
+__all__ = ["Scenario", "run_scenario"]
 
 
 @dataclass(frozen=True)
@@ -31,7 +29,7 @@ class Scenario:
     duration_s : simulated time.
     speed_ref_rpm : reference profile (r/min), number or function of time.
     load_torque_N_m : load profile (N·m), number or function of time.
-    changes : parameter changes at given times (``ParameterChange``).
+    changes : parameter changes at given times (``ScheduledChange``).
     sensors : sensor chain of the plant (T_i defaults to the servo's scaling).
     computation_delay : one-sample computation delay in the plant's inverter.
     initial_speed_rpm : plant speed at t = 0.
@@ -46,7 +44,7 @@ class Scenario:
     duration_s: float = 0.5
     speed_ref_rpm: ProfileLike = Step(0.0, 0.0, 1000.0)
     load_torque_N_m: ProfileLike = 0.0
-    changes: tuple[ParameterChange, ...] = ()
+    changes: tuple[ScheduledChange, ...] = ()
     sensors: SensorParams | None = None
     computation_delay: bool = False
     initial_speed_rpm: float = 0.0
@@ -66,64 +64,60 @@ class Scenario:
             # check on the tick grid (and the end point): the servo checks every tick anyway
             step = max(1, n // 4000)
             worst = max(abs(ref(k * ts)) for k in list(range(0, n, step)) + [n - 1])
-            if worst > self.servo.rated_speed_rpm:
-                raise ValueError(f"speed_ref_rpm reaches {worst:g} r/min: it is out of range, |speed_ref_rpm| "
-                                 f"must be <= the rated speed {self.servo.rated_speed_rpm:g} r/min unless "
-                                 f"allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", worst, self.servo.rated_speed_rpm, False)
 
     def build_plant(self) -> PMSM:
-        """Fresh, reset plant (the true motor)."""
-        from ..motors import MOTOR_60ST_M00630C
+        """Fresh, reset plant (the true motor).
 
+        Returns
+        -------
+        PMSM
+        """
         motor = self.motor or MOTOR_60ST_M00630C
         sensors = self.sensors or SensorParams(speed_filter_tc_s=self.servo.scaling.speed_filter_tc_s)
         return PMSM(motor, sensors, self.servo.ts_s, load_torque=self.load_torque_N_m,
                     computation_delay=self.computation_delay, initial_speed_rpm=self.initial_speed_rpm)
 
     def build(self) -> tuple[PMSM, SpeedServo]:
-        """Fresh, reset plant and servo."""
+        """Fresh, reset plant and servo.
+
+        Returns
+        -------
+        (PMSM, SpeedServo)
+        """
         plant = self.build_plant()
         ctrl = SpeedServo(self.servo, self.speed_controller_factory() if self.speed_controller_factory else None,
                           log_estimates=self.log_estimates)
         return plant, ctrl
 
     def with_(self, **changes: Any) -> "Scenario":
-        """Copy with fields replaced."""
+        """Copy with fields replaced.
+
+        Parameters
+        ----------
+        **changes
+            Field names and new values.
+
+        Returns
+        -------
+        Scenario
+        """
         return replace(self, **changes)
 
 
 def run_scenario(scenario: Scenario) -> Trace:
-    """Run one scenario from reset plant and controller."""
+    """Run one scenario from reset plant and controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run.
+
+    Returns
+    -------
+    Trace
+        The run's trace (``meta["name"]`` = ``scenario.name``).
+    """
     plant, ctrl = scenario.build()
     return simulate(plant, ctrl, scenario.speed_ref_rpm, scenario.duration_s, changes=scenario.changes,
                     log_every=scenario.log_every, meta={"name": scenario.name})
-
-
-def _run_indexed(args: tuple[int, Scenario]) -> tuple[int, Trace]:
-    i, sc = args
-    return i, run_scenario(sc)
-
-
-def run_batch(scenarios: Sequence[Scenario], *, processes: int = 1, vectorize: bool = False) -> list[Trace]:
-    """Run many scenarios, results in the input order.
-
-    ``processes > 1`` spreads them over worker processes (identical to single runs: every run is
-    deterministic). ``vectorize=True`` runs them together as numpy arrays
-    (``run_batch_vectorized``: equal to single runs to rounding; the scenarios must be eligible,
-    see ``vectorizable``, else ``ValueError`` names the reason).
-    """
-    scenarios = list(scenarios)
-    if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
-        raise ValueError(f"processes={processes!r} is out of range: it must be an integer >= 1")
-    if vectorize:
-        from ._vectorized import run_batch_vectorized
-
-        return run_batch_vectorized(scenarios)
-    if processes == 1 or len(scenarios) < 2:
-        return [run_scenario(sc) for sc in scenarios]
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-    with ctx.Pool(min(processes, len(scenarios))) as pool:
-        out = dict(pool.imap_unordered(_run_indexed, list(enumerate(scenarios))))
-    return [out[i] for i in range(len(scenarios))]

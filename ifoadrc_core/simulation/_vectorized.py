@@ -7,7 +7,7 @@ arrays of shape (S,) instead of floats. References and loads are sampled on the 
 before the run. Eligible scenarios (:func:`vectorizable`): same tick, divider and duration, an
 ``ADRCConfig`` speed loop, no parameter changes, no current noise, no Coulomb friction, the
 default integrator, a voltage-driven plant, no estimate logging. The traces equal
-``run_scenario`` to rounding (tested); per-scenario cost falls with S (bench_simulation.py).
+``run_scenario`` to rounding (tested); the cost per scenario falls with S.
 """
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ from typing import Sequence
 import numpy as np
 
 from ..controllers import ADRCConfig, BatchADRC
-from ..plants._pmsm import RPM_PER_RAD_S
-from ..plants._pmsm_integration import etd2_advance
+from ..plants import RPM_PER_RAD_S, etd2_advance
+from ..validation import check_rated_speed
 from ._engine import Trace
 from ._profiles import as_profile
 from ._scenario import Scenario
@@ -27,7 +27,18 @@ __all__ = ["vectorizable", "run_batch_vectorized"]
 
 
 def vectorizable(scenarios: Sequence[Scenario]) -> str | None:
-    """``None`` if the scenarios can run vectorized, else the reason why not."""
+    """Whether :func:`run_batch_vectorized` can run the scenarios (see the module docstring).
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs.
+
+    Returns
+    -------
+    str or None
+        ``None`` if they can, else the reason why not.
+    """
     if not scenarios:
         return "no scenarios"
     s0 = scenarios[0]
@@ -53,7 +64,23 @@ def vectorizable(scenarios: Sequence[Scenario]) -> str | None:
 
 
 def run_batch_vectorized(scenarios: Sequence[Scenario]) -> list[Trace]:
-    """Run eligible scenarios (see :func:`vectorizable`) together; one ``Trace`` each."""
+    """Run eligible scenarios (see :func:`vectorizable`) together as numpy arrays.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        Eligible runs.
+
+    Returns
+    -------
+    list of Trace
+        One trace per scenario, equal to ``run_scenario`` to rounding.
+
+    Raises
+    ------
+    ValueError
+        Naming the reason when the scenarios are not eligible.
+    """
     scenarios = list(scenarios)
     why = vectorizable(scenarios)
     if why is not None:
@@ -79,11 +106,9 @@ def run_batch_vectorized(scenarios: Sequence[Scenario]) -> list[Trace]:
         loads[:, j] = [p.load_torque_at((k + 0.5) * ts) for k in range(n)]
         rated = sc.servo.rated_speed_rpm
         if not sc.servo.allow_over_rated_speed and np.max(np.abs(refs[:, j])) > rated:
-            bad = float(refs[np.argmax(np.abs(refs[:, j])), j])
-            raise ValueError(f"speed_ref_rpm={bad!r} is out of range: |speed_ref_rpm| must be <= the rated speed "
-                             f"{rated!r} r/min unless allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", float(refs[np.argmax(np.abs(refs[:, j])), j]), rated, False)
     # ---- plant constants and state
-    tab = np.array([p._fast_tab for p in plants]).T  # (27, S)
+    tab = np.array([(p._coef[1], p._coef[3], p._coef[6]) + p._fast_tab + p._etd[0] for p in plants]).T  # (27, S)
     cdq, cqd, krel, inv_ld, inv_lq, inv_j = tab[:6]
     etd = tuple(tab[6:])  # the ETD2 tables of the free rotor, one array per entry
     coef = (None, cdq, None, cqd, None, None, krel)  # the entries etd2_advance reads

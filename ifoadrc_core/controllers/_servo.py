@@ -17,18 +17,36 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from ..controllers._current_loop import CurrentController, CurrentLoopConfig
-from ..motors import PAPER_SCALING, SpeedLoopScaling
-from ..plants._pmsm import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, VoltageCommand
+from ..plants import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, SpeedLoopScaling, VoltageCommand
+from ..validation import check_positive, check_rated_speed
+from ._adrc import ADRCController
+from ._current_loop import CurrentController, CurrentLoopConfig
 
 __all__ = ["ServoConfig", "SpeedServo", "check_rates"]
 
 
 def check_rates(current_loop_rate_hz: float, speed_loop_rate_hz: float) -> int:
-    """Ratio N of the two loop rates; ``ValueError`` unless it is an integer >= 1."""
+    """Ratio N of the two loop rates (current-loop ticks per speed-loop sample).
+
+    Parameters
+    ----------
+    current_loop_rate_hz : float
+        Current-loop (tick) rate (Hz), > 0.
+    speed_loop_rate_hz : float
+        Speed-loop rate (Hz), > 0.
+
+    Returns
+    -------
+    int
+        N = current_loop_rate_hz / speed_loop_rate_hz.
+
+    Raises
+    ------
+    ValueError
+        Unless both rates are positive and N is an integer >= 1.
+    """
     for name, value in (("current_loop_rate_hz", current_loop_rate_hz), ("speed_loop_rate_hz", speed_loop_rate_hz)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValueError(f"{name}={value!r} is out of range: a loop rate must be a finite number > 0 Hz")
+        check_positive(name, value, "a loop rate", unit=" Hz")
     ratio = current_loop_rate_hz / speed_loop_rate_hz
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
@@ -47,7 +65,7 @@ class ServoConfig:
     speed_loop : configuration of the speed controller (an ``ADRCConfig``) or ``None`` when a
         controller object is handed to :class:`SpeedServo` directly.
     current_loop_rate_hz, speed_loop_rate_hz : 16000 and 8000 Hz (integer ratio).
-    scaling : K_1, K_2, T_i factors (``motors.PAPER_SCALING``).
+    scaling : K_1, K_2, T_i factors (default: the paper's, ``presets.PAPER_SCALING``).
     iq_unit : "A" (speed loop outputs amperes) or "pu" (per unit of 1/K_2 amperes).
     rated_speed_rpm : |speed_ref_rpm| above it raises ``ValueError`` unless
         ``allow_over_rated_speed``.
@@ -59,7 +77,7 @@ class ServoConfig:
     speed_loop: Any = None
     current_loop_rate_hz: float = 16000.0
     speed_loop_rate_hz: float = 8000.0
-    scaling: SpeedLoopScaling = PAPER_SCALING
+    scaling: SpeedLoopScaling = SpeedLoopScaling()
     iq_unit: str = "A"
     rated_speed_rpm: float = 3000.0
     allow_over_rated_speed: bool = False
@@ -81,9 +99,7 @@ class ServoConfig:
                              f"{1.0 / self.speed_loop_rate_hz!r} s")
         if self.iq_unit not in ("A", "pu"):
             raise ValueError(f"iq_unit={self.iq_unit!r} is not allowed: choose 'A' or 'pu'")
-        r = self.rated_speed_rpm
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
-            raise ValueError(f"rated_speed_rpm={r!r} is out of range: it must be a finite number > 0 r/min")
+        check_positive("rated_speed_rpm", self.rated_speed_rpm, "it", unit=" r/min")
         if not math.isfinite(self.i_d_ref_A) or abs(self.i_d_ref_A) > self.current_loop.current_limit_A:
             raise ValueError(f"i_d_ref_A={self.i_d_ref_A!r} is out of range: |i_d_ref_A| must be <= "
                              f"current_limit_A={self.current_loop.current_limit_A!r}")
@@ -136,15 +152,13 @@ class SpeedServo:
         if speed_controller is None:
             if config.speed_loop is None:
                 raise ValueError("speed_loop=None is not allowed without a speed_controller object")
-            from ..controllers import ADRCController
-
             speed_controller = ADRCController(config.speed_loop)
         self.speed_controller = speed_controller
         self.config = config
         self.current_controller = CurrentController(config.current_loop)
         self._pending: dict[str, Any] = {}
         #: read the observer signals at every speed sample for :meth:`log_row` (the ADRC's
-        #: ``signals()``: about 1.5 µs per speed sample; controllers without it log NaN)
+        #: ``signals()``; controllers without it log NaN)
         self._signals = getattr(speed_controller, "signals", None) if log_estimates else None
         self.log_estimates = callable(self._signals)
         self._build()
@@ -222,13 +236,32 @@ class SpeedServo:
 
     # ------------------------------------------------------------------ per tick
     def step(self, m: PMSMMeasurement, speed_ref_rpm: float) -> VoltageCommand | CurrentCommand:
-        """One 62.5 µs tick: measurement and speed reference (r/min) -> inverter command."""
+        """One tick (current-loop period): measurement and speed reference -> inverter command.
+
+        Parameters
+        ----------
+        m : PMSMMeasurement
+            Measurement of this tick (filtered speed for the speed loop, dq currents and raw
+            speed for the current loop).
+        speed_ref_rpm : float
+            Speed reference n* (r/min).
+
+        Returns
+        -------
+        VoltageCommand or CurrentCommand
+            dq voltages (V) of the current loop, or the dq current references (A) with
+            ``ideal_current_loop``.
+
+        Raises
+        ------
+        ValueError
+            If |speed_ref_rpm| exceeds the rated speed and ``allow_over_rated_speed`` is off.
+        """
         if self._pending:
             pending, self._pending = self._pending, {}
             self.reconfigure(**pending)
         if speed_ref_rpm > self._ref_max or speed_ref_rpm < self._ref_min:
-            raise ValueError(f"speed_ref_rpm={speed_ref_rpm!r} is out of range: |speed_ref_rpm| must be <= "
-                             f"the rated speed {self._rated!r} r/min unless allow_over_rated_speed=True")
+            check_rated_speed("speed_ref_rpm", speed_ref_rpm, self._rated, False)
         k = self._k
         if k % self._div == 0:
             k1 = self._k1
@@ -248,10 +281,12 @@ class SpeedServo:
     # ------------------------------------------------------------------ introspection
     @property
     def tick(self) -> int:
+        """Ticks stepped since :meth:`reset`."""
         return self._k
 
     @property
     def i_q_ref_A(self) -> float:
+        """The q-axis current reference i_q* of the last speed sample (A)."""
         return self._iq_ref
 
     @property
@@ -277,7 +312,13 @@ class SpeedServo:
         }
 
     def log_row(self) -> tuple[float, ...]:
-        """Values of ``LOG_FIELDS`` after the last step."""
+        """The trace row after the last step.
+
+        Returns
+        -------
+        tuple of float
+            The values of ``LOG_FIELDS``.
+        """
         return self._row
 
 

@@ -33,23 +33,20 @@ drawn in `figure_21`) the same loop has b0 = 9.9 · 2380.9 = 23570.9.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
 
-from .plants._pmsm import PMSMParams
+from ..validation import check_positive
+from ._pmsm_types import PMSMParams
 
 __all__ = [
     "MOTOR_60ST_M00630C",
-    "PAPER_SCALING",
-    "PAPER_SPEED_LOOP_PLANT",
     "SpeedLoopScaling",
     "speed_loop_b0",
     "speed_loop_plant",
     "MOTOR_SOURCES",
     "KV_RPM_PER_RAD_S",
     "load_motor_yaml",
-    "motor_to_dict",
 ]
 
 #: K_v of the paper: r/min per rad/s.
@@ -78,9 +75,7 @@ class SpeedLoopScaling:
 
     def __post_init__(self) -> None:
         for name in ("speed_base_rpm", "current_base_A", "voltage_base_V", "speed_filter_tc_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name}={value!r} is out of range: it must be a finite number > 0")
+            check_positive(name, getattr(self, name), "it")
 
     @property
     def k1(self) -> float:
@@ -93,14 +88,11 @@ class SpeedLoopScaling:
         return 1.0 / self.current_base_A
 
 
-PAPER_SCALING = SpeedLoopScaling()
-
-#: `eq_45` as printed: (num, den), highest power first, input i_q in amperes, output n_r.
-PAPER_SPEED_LOOP_PLANT: tuple[tuple[float, ...], tuple[float, ...]] = ((2380.9,), (1.0, 138.1, 3819.7))
+_PAPER_SCALING = SpeedLoopScaling()  # the defaults are the paper's factors (``presets.PAPER_SCALING``)
 
 _PSI_F = 0.05  # Wb: C_m = 1.5·4·ψ_f = 0.30 N·m/A = 0.637 N·m / (1.5 A rms · √2), rounded
 _TORQUE_CONSTANT = 1.5 * 4 * _PSI_F
-_CM_OVER_J = 2380.9 * PAPER_SCALING.speed_filter_tc_s / (PAPER_SCALING.k1 * KV_RPM_PER_RAD_S)
+_CM_OVER_J = 2380.9 * _PAPER_SCALING.speed_filter_tc_s / (_PAPER_SCALING.k1 * KV_RPM_PER_RAD_S)
 _J_TOTAL = _TORQUE_CONSTANT / _CM_OVER_J
 _B_OVER_J = 38.18  # 1/s, adopted factorization (s + 100)(s + 38.18)
 
@@ -139,14 +131,25 @@ MOTOR_SOURCES: dict[str, str] = {
 
 
 def speed_loop_plant(
-    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = PAPER_SCALING, iq_unit: str = "A"
+    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = _PAPER_SCALING, iq_unit: str = "A"
 ) -> tuple[list[float], list[float]]:
     """Speed-loop plant of `eq_45` in SI-consistent form, from i_q* (ideal current loop) to n_r.
 
         G(s) = K_1 K_v C_m / ((T_i s + 1)(J s + B)),   C_m = 1.5 p ψ_f
 
-    Returns ``(num, den)`` with den monic, highest power first. ``iq_unit="pu"`` multiplies the
-    numerator by 1/K_2 (input i_qr in per unit of ``scaling.current_base_A``).
+    Parameters
+    ----------
+    motor : PMSMParams
+        The motor (C_m from ψ_f and p; J; B).
+    scaling : SpeedLoopScaling
+        K_1 and T_i (default: the paper's factors).
+    iq_unit : {"A", "pu"}
+        Input in amperes, or in per unit of ``scaling.current_base_A`` (the numerator times 1/K_2).
+
+    Returns
+    -------
+    (num, den) : tuple of list of float
+        Coefficients, highest power first, den monic; output n_r (per unit of speed).
     """
     kt = motor.torque_constant_N_m_per_A
     ti = scaling.speed_filter_tc_s
@@ -156,9 +159,20 @@ def speed_loop_plant(
 
 
 def speed_loop_b0(
-    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = PAPER_SCALING, iq_unit: str = "A"
+    motor: PMSMParams = MOTOR_60ST_M00630C, scaling: SpeedLoopScaling = _PAPER_SCALING, iq_unit: str = "A"
 ) -> float:
-    """b0 of the speed-loop ADRC: the high-frequency gain (numerator) of :func:`speed_loop_plant`."""
+    """b0 of the speed-loop ADRC: the high-frequency gain (numerator) of :func:`speed_loop_plant`.
+
+    Parameters
+    ----------
+    motor, scaling, iq_unit
+        As in :func:`speed_loop_plant`.
+
+    Returns
+    -------
+    float
+        b0 (per unit of speed per unit of i_q* per s^2).
+    """
     return speed_loop_plant(motor, scaling, iq_unit)[0][0]
 
 
@@ -170,17 +184,26 @@ def _unit_factor(iq_unit: str, scaling: SpeedLoopScaling) -> float:
     raise ValueError(f"iq_unit={iq_unit!r} is not allowed: choose 'A' (amperes) or 'pu' (per unit of K_2)")
 
 
-def motor_to_dict(motor: PMSMParams) -> dict[str, Any]:
-    """Plain dict of a motor (YAML/JSON friendly)."""
-    return asdict(motor)
-
-
 def load_motor_yaml(path: str | Path, base: PMSMParams = MOTOR_60ST_M00630C) -> PMSMParams:
     """Load a motor from YAML: a mapping ``motor: {field: value}`` (or the fields at top level).
 
-    Fields not given keep the values of ``base``; unknown fields raise ``ValueError``.
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file.
+    base : PMSMParams
+        Values of the fields the file does not give.
+
+    Returns
+    -------
+    PMSMParams
+
+    Raises
+    ------
+    ValueError
+        For unknown fields, a file that is not a mapping, or values out of range.
     """
-    import yaml
+    import yaml  # PyYAML is needed only to read motor files: the numeric core imports without it
 
     data = yaml.safe_load(Path(path).read_text()) or {}
     if not isinstance(data, dict):
