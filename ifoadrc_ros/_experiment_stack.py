@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import yaml
 
-from ifoadrc_core.protocol import Protocol, RunSpec
+from ifoadrc_ros.protocol import Protocol, RunSpec
 
 from ._experiment_twin import controller_start_values, load_parameter, plant_start_values, tick_of
 from ._processes import ProcessGroup

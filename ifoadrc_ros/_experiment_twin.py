@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from ifoadrc_core.protocol import Protocol, RunSpec
+from ifoadrc_ros.protocol import Protocol, RunSpec
 from ifoadrc_core.scoring import Run, run_from_trace
 
 __all__ = ["controller_start_values", "plant_start_values", "twin_run", "tick_of", "load_parameter"]

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import sys
 
-from ifoadrc_core.reports._dispatch import Registry
+from ifoadrc_core.studies.registry import Registry
 
 # name -> (module with main(argv), one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "accuracy": ("ifoadrc_core.reports.accuracy", "accuracy table of the s^r discretizations"),
-    "study": ("ifoadrc_core.reports.study", "paper studies: section5, section6, observers"),
-    "bag": ("ifoadrc_core.reports.bag", "recorded bags: info | check | repair BAG"),
-    "score": ("ifoadrc_core.reports.score", "step-response tables (table_1/table_2 layout) from bags"),
+    "accuracy": ("ifoadrc_core.studies.accuracy", "accuracy table of the s^r discretizations"),
+    "study": ("ifoadrc_core.studies.study", "paper studies: section5, section6, observers"),
+    "bag": ("ifoadrc_core.studies.bag", "recorded bags: info | check | repair BAG"),
+    "score": ("ifoadrc_core.studies.score", "step-response tables (table_1/table_2 layout) from bags"),
     "experiment": ("ifoadrc_ros.experiment", "run a gain-variation protocol on the stack, record, score"),
     "stack": ("ifoadrc_ros.stack", "run plant + controller nodes as processes (lockstep | realtime)"),
     "param": ("ifoadrc_ros.param", "ROS parameters of a node: list | get | set | describe"),

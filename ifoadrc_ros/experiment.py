@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ifoadrc_core.protocol import Protocol, ProtocolError, load_protocol
+from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
 
 __all__ = ["main", "compare_rows", "COMPARED"]
 
@@ -180,7 +180,7 @@ def main(argv: list[str]) -> int:
 
 
 def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
-    from ifoadrc_core.reports.score import _annotated, markdown_tables, write_outputs
+    from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
     from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
 
     from ._experiment_twin import twin_run
@@ -253,7 +253,7 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
         write_outputs(out, twin_scores, figures=False, extra=extra, annotate=annotate)
         code = 1 if failures else 0
     else:
-        rows = _annotated(stack_scores.rows(), annotate)
+        rows = annotate_rows(stack_scores.rows(), annotate)
         cmp = compare_rows(rows, twin_res["table"])
         extra.update({"mode": "ros-lockstep", "reset": "fresh stack per run", "runs": costs,
                       "comparison_with_in_process": cmp, "cost": _cost_summary(costs)})

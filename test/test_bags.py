@@ -13,9 +13,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from ifoadrc_core.bags import (
-    BagWriter, QosProfile, encode_parameter_event, message_definition, open_bag,
+    ROOT_KEY, BagWriter, QosProfile, encode_parameter_event, message_definition, open_bag,
     read_parameter_log, validate_metadata)
-from ifoadrc_core.bags._metadata import ROOT_KEY
 
 TS = get_typestore(Stores.ROS2_KILTED)
 T = TS.types
@@ -296,7 +295,7 @@ def test_messages_out_of_order_across_chunks_come_back_in_log_time_order(tmp_pat
 def test_the_bag_layer_and_its_command_do_not_import_ros():
     import subprocess
 
-    code = ("import sys, ifoadrc_core.bags, ifoadrc_core.reports.bag; "
+    code = ("import sys, ifoadrc_core.bags, ifoadrc_core.studies.bag; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in "
             "('rclpy', 'ifoadrc_ros', 'rosidl_runtime_py', 'sensor_msgs')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -1,4 +1,4 @@
-"""Experiment protocols (ifoadrc_core.protocol) and ``ifoadrc experiment`` without ROS: the
+"""Experiment protocols (ifoadrc_ros.protocol) and ``ifoadrc experiment`` without ROS: the
 shipped configs, every invalid-protocol case (one line: file, field, value, allowed range), and
 the in-process mode on the Section V plant."""
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ifoadrc_core.protocol import ProtocolError, load_protocol, parse_protocol
+from ifoadrc_ros.protocol import ProtocolError, load_protocol, parse_protocol
 
 ROOT = Path(__file__).resolve().parents[1]
 GOOD = {"algorithms": ["io", "ifo"], "gain_scales": [0.6, 1.4], "duration_s": 0.2,
@@ -135,7 +135,7 @@ def test_in_process_lti_protocol_matches_the_engine(tmp_path):
     same LTI loop run directly with the engine (Section V builders)."""
     from ifoadrc_core.metrics import step_metrics
     from ifoadrc_core.plants import LTIPlant
-    from ifoadrc_core.reports._section5_config import Section5Config, controller_config, plant_params
+    from ifoadrc_core.studies.section5 import Section5Config, controller_config, plant_params
     from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, Step, simulate
 
     proto = {"plant": "lti", "algorithms": ["ifo"], "gain_scales": [0.8, 1.2], "duration_s": 0.3,

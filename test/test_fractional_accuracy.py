@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ifoadrc_core.fractional import discretize
-from ifoadrc_core.reports import accuracy
+from ifoadrc_core.studies import accuracy
 
 
 def test_targets_met_on_the_reported_numbers():

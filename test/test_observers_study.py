@@ -15,10 +15,10 @@ from ifoadrc_core import analysis as A
 from ifoadrc_core.controllers import ADRCController
 from ifoadrc_core.observers import continuous_freqresp
 from ifoadrc_core.plants import LTIPlantParams, zoh_matrices
-from ifoadrc_core.reports import observers_study as OS
-from ifoadrc_core.reports import study
-from ifoadrc_core.reports._observers_study_loops import closed_loop_characteristic_b
-from ifoadrc_core.reports.section5 import controller_config
+from ifoadrc_core.studies import observers_study as OS
+from ifoadrc_core.studies import study
+from ifoadrc_core.studies.observers_study import closed_loop_characteristic_b
+from ifoadrc_core.studies.section5 import controller_config
 
 CFG = OS.ObserversStudyConfig()
 B = CFG.base
@@ -96,7 +96,7 @@ def test_structure_files_and_registry(results):
     assert {r["model"] for r in pg["limits"] if r["algorithm"] == "ifo"} == {
         "discrete, irid 7", "discrete, oustaloup 7", "continuous, exact s^gamma"}
     assert len(res["reconfiguration"]["rows"]) == 8
-    assert "observers" in study.STUDIES and study.STUDIES["observers"][0] == "ifoadrc_core.reports.observers_study"
+    assert "observers" in study.STUDIES and study.STUDIES["observers"][0] == "ifoadrc_core.studies.observers_study"
     assert printed == (out / "observers.md").read_text() + "\n"  # stdout: the tables
     tables = OS.render_tables(CFG, res)  # the tables follow from results.json alone
     assert all(tables[name] == (out / f"{name}.md").read_text() for name in OS.TABLES)

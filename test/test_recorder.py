@@ -13,8 +13,7 @@ import pytest
 
 from bags_helpers import CMD, HELPER, JOINTS, STATE, procs, recorder_args, wait_for  # noqa: F401
 from ifoadrc_core.bags import (
-    SNAPSHOT_TOPIC, SignalRef, observer_replay, open_bag, read_parameter_log, repair_bag)
-from ifoadrc_core.bags._metadata import ROOT_KEY
+    ROOT_KEY, SNAPSHOT_TOPIC, SignalRef, observer_replay, open_bag, read_parameter_log, repair_bag)
 
 pytest.importorskip("rclpy")
 TOPICS = (f"topics:=['{STATE}:sensor_msgs/msg/JointState','{CMD}:std_msgs/msg/Float64',"

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ifoadrc_core.reports.score import main
+from ifoadrc_core.studies.score import main
 from scoring_helpers import CONTROLLER, second_order_step, write_stack_bag
 
 TS = 1.0 / 16000.0

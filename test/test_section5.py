@@ -8,7 +8,7 @@ from scipy import signal
 
 from ifoadrc_core import analysis as A
 from ifoadrc_core.metrics import step_metrics
-from ifoadrc_core.reports import section5 as S5
+from ifoadrc_core.studies import section5 as S5
 
 ROW_KEYS = {"algorithm", "gain_scale", "overshoot_pct", "settling_time_s", "settling_time_5pct_s", "rise_time_s",
             "peak", "steady_state_error"}
@@ -78,14 +78,14 @@ def test_reduced_study_schema(tmp_path):
 
 
 def test_study_cli_registry(capsys):
-    from ifoadrc_core.reports import study
+    from ifoadrc_core.studies import study
     from ifoadrc_ros import cli
 
-    assert cli.COMMANDS["study"][0] == "ifoadrc_core.reports.study"
+    assert cli.COMMANDS["study"][0] == "ifoadrc_core.studies.study"
     assert study.main([]) == 2
     assert "section5" in capsys.readouterr().out
     assert study.main(["nope"]) == 2
-    study.register("dummy", "ifoadrc_core.reports.section5", "test entry")
+    study.register("dummy", "ifoadrc_core.studies.section5", "test entry")
     try:
         assert "dummy" in study.STUDIES
     finally:

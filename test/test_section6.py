@@ -93,7 +93,7 @@ def test_live_algorithm_switch_through_the_servo():
 
 
 def test_study_command_quick(tmp_path):
-    from ifoadrc_core.reports import section6
+    from ifoadrc_core.studies import section6
 
     out = tmp_path / "s6"
     assert section6.main(["--out", str(out), "--quick", "--gain-scales", "0.6,1.0", "--no-figures"]) == 0
@@ -111,7 +111,7 @@ def test_study_command_quick(tmp_path):
 
 
 def test_study_rejects_steps_beyond_rated_speed(tmp_path, capsys):
-    from ifoadrc_core.reports import section6
+    from ifoadrc_core.studies import section6
 
     assert section6.main(["--out", str(tmp_path), "--amplitude", "3500"]) == 2
     err = capsys.readouterr().err

@@ -7,7 +7,7 @@ Writing (the recorder node uses this; messages are the CDR bytes as received)::
         cid = bag.add_topic("/plant/state", "sensor_msgs/msg/JointState")
         bag.write(cid, log_time_ns, cdr_bytes)
 
-Reading (typed columns for scoring; ~1e6 messages/s, see ``bench/bench_bags.py``)::
+Reading (typed columns for scoring, decoded with numpy a chunk at a time)::
 
     from ifoadrc_core.bags import open_bag
     with open_bag("run1") as bag:
@@ -19,10 +19,13 @@ Reading (typed columns for scoring; ~1e6 messages/s, see ``bench/bench_bags.py``
 A bag cut short by SIGKILL: ``open_bag(path, tolerant=True)`` reads every complete chunk;
 ``repair_bag(path)`` (``ifoadrc bag repair BAG``) rebuilds the file for every other reader.
 Every failure is a :class:`BagError` with a one-line message naming the file.
+
+:func:`observer_replay` runs a core ESO (``ifoadrc_core.observers``) over a bag's recorded
+measurement and command. Needs mcap, rosbags, zstandard and lz4 (not ROS).
 """
 from ._errors import BagError
 from ._metadata import (
-    METADATA_FILE, METADATA_VERSION, QosProfile, build_metadata, read_metadata, validate_metadata)
+    METADATA_FILE, METADATA_VERSION, ROOT_KEY, QosProfile, build_metadata, read_metadata, validate_metadata)
 from ._msgdefs import MessageDefinition, message_definition, share_dirs
 from ._observer import ObserverTrace, SignalRef, observer_replay, pair_samples, read_signal
 from ._params import (
@@ -35,7 +38,7 @@ from ._writer import RECORDING_METADATA, BagWriter
 __all__ = [
     "Bag", "BagError", "BagWriter", "EVENTS_TOPIC", "METADATA_FILE", "METADATA_VERSION",
     "MessageDefinition", "ObserverTrace", "ParameterChange", "ParameterLog", "QosProfile", "RECORDING_METADATA",
-    "RawMessage", "RepairReport", "SNAPSHOT_TOPIC", "SignalRef", "TopicInfo", "TopicSeries",
+    "ROOT_KEY", "RawMessage", "RepairReport", "SNAPSHOT_TOPIC", "SignalRef", "TopicInfo", "TopicSeries",
     "build_metadata", "encode_parameter_event", "message_definition", "observer_replay",
     "open_bag", "pair_samples", "read_metadata", "read_parameter_log", "read_signal",
     "repair_bag", "share_dirs", "validate_metadata",

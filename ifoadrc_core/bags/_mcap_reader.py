@@ -18,13 +18,12 @@ from typing import BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Metadata, Schema
 
 from ._errors import BagError
-from ._mcap_writer import MAGIC
+from ._mcap_writer import CHUNK_HEAD, MAGIC, RECORD_HEAD
 
-_RECORD = struct.Struct("<BQ")
-_CHUNK_HEAD = struct.Struct("<QQQI")
 _FOOTER_SIZE = 1 + 8 + 20
 _KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 
@@ -73,6 +72,7 @@ class McapContents:
 
 
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
+    # Each codec is imported when a chunk uses it (an optional dependency of mcap as well).
     if compression == "zstd":
         import zstandard
 
@@ -112,7 +112,7 @@ def _scan_chunk_records(raw: bytes, contents: McapContents) -> dict[int, np.ndar
     while pos < end:
         if pos + 9 > end:
             raise ValueError(f"record header cut at chunk offset {pos}")
-        opcode, length = _RECORD.unpack_from(raw, pos)
+        opcode, length = RECORD_HEAD.unpack_from(raw, pos)
         body_start, body_end = pos + 9, pos + 9 + length
         if body_end > end:
             raise ValueError(f"record at chunk offset {pos} runs past the chunk")
@@ -137,7 +137,7 @@ def parse_message_indexes(region: bytes) -> dict[int, np.ndarray]:
     out: dict[int, np.ndarray] = {}
     pos = 0
     while pos + 9 <= len(region):
-        opcode, length = _RECORD.unpack_from(region, pos)
+        opcode, length = RECORD_HEAD.unpack_from(region, pos)
         if opcode == 0x07:
             channel_id, nbytes = struct.unpack_from("<HI", region, pos + 9)
             pairs = np.frombuffer(region, dtype="<u8", count=nbytes // 8, offset=pos + 15)
@@ -165,7 +165,7 @@ def _read_header(f: BinaryIO, contents: McapContents) -> int:
     rec = f.read(9)
     if len(rec) < 9:
         raise BagError(f"{contents.path}: truncated: no MCAP header record")
-    opcode, length = _RECORD.unpack(rec)
+    opcode, length = RECORD_HEAD.unpack(rec)
     body = f.read(length) if opcode == 0x01 and length < 1 << 20 else b""
     if opcode != 0x01 or len(body) != length:
         raise BagError(f"{contents.path}: corrupt: the first record is not an MCAP header")
@@ -204,8 +204,6 @@ def _open_complete(f: BinaryIO, contents: McapContents) -> bool:
     if summary_crc and zlib.crc32(footer[:-4], zlib.crc32(summary)) != summary_crc:
         contents.problems.append("summary CRC mismatch")
         return False
-    from mcap.reader import SeekingReader
-
     f.seek(0)
     try:
         parsed = SeekingReader(f).get_summary()
@@ -259,7 +257,7 @@ def _scan(f: BinaryIO, contents: McapContents, start: int) -> None:
         if len(head) < 9:
             contents.problems.append(f"record header cut at offset {pos}")
             break
-        opcode, length = _RECORD.unpack(head)
+        opcode, length = RECORD_HEAD.unpack(head)
         if opcode not in _KNOWN_OPCODES and opcode < 0x80:
             contents.problems.append(f"invalid record opcode 0x{opcode:02x} at offset {pos}")
             break
@@ -303,7 +301,7 @@ def _scan(f: BinaryIO, contents: McapContents, start: int) -> None:
 
 def _scan_chunk(f: BinaryIO, contents: McapContents, pos: int, length: int,
                 head: bytes) -> ChunkRef | None:
-    start_ns, end_ns, size, crc = _CHUNK_HEAD.unpack_from(head, 0)
+    start_ns, end_ns, size, crc = CHUNK_HEAD.unpack_from(head, 0)
     comp_len, = struct.unpack_from("<I", head, 28)
     compression = head[32:32 + comp_len].decode()
     compressed_size, = struct.unpack_from("<Q", head, 32 + comp_len)

@@ -8,11 +8,9 @@ SIGKILL every chunk already handed to the kernel is complete on disk); Metadata 
 the summary (schemas, channels, statistics, chunk indexes, metadata indexes, summary offsets);
 Footer with the summary CRC; magic.
 
-Why not ``mcap.writer.Writer``: it buffers schemas and channels inside the first chunk (a file
-killed before the first chunk has no channels) and costs ~10 us per message in Python; this
-writer's hot path is one ``struct.pack`` and two appends (~1-2 us, ``bench/bench_bags.py``).
-The non-hot records are written with the ``mcap.records`` classes of the mcap library, so the
-record encodings are the library's.
+Appending a message packs one record header into the open chunk (one ``struct.pack``, two
+appends). The other records are written with the ``mcap.records`` classes of the mcap library,
+so the record encodings are the library's.
 """
 from __future__ import annotations
 
@@ -35,13 +33,14 @@ MAGIC = b"\x89MCAP0\r\n"
 COMPRESSIONS = ("zstd", "lz4", "none")
 _MESSAGE = struct.Struct("<BQHIQQ")   # opcode, record length, channel, sequence, log, publish
 _MESSAGE_HEADER_SIZE = _MESSAGE.size  # 31
-_RECORD = struct.Struct("<BQ")
-_CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
+RECORD_HEAD = struct.Struct("<BQ")     # opcode, record length
+CHUNK_HEAD = struct.Struct("<QQQI")   # start, end, uncompressed size, uncompressed crc
 _INDEX_HEAD = struct.Struct("<HI")    # channel id, byte length of (log_time, offset) pairs
 assert sys.byteorder == "little", "MCAP is little-endian; this writer packs arrays natively"
 
 
 def _compressor(compression: str, level: int):
+    # Each codec is imported when a file uses it: writing without compression needs neither.
     if compression == "zstd":
         import zstandard
 
@@ -56,12 +55,18 @@ def _compressor(compression: str, level: int):
 class McapFileWriter:
     """Write one ``ros2``-profile MCAP file.
 
-    Args:
-        path: the ``.mcap`` file to create (must not exist).
-        compression: chunk compression, one of ``zstd``, ``lz4``, ``none``.
-        chunk_size_bytes: a chunk is closed once its uncompressed records exceed this size.
-        compression_level: zstd level (1..22) or lz4 level (0..16).
-        library: the Header's library string.
+    Parameters
+    ----------
+    path : Path or str
+        The ``.mcap`` file to create (must not exist).
+    compression : str
+        Chunk compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+    chunk_size_bytes : int
+        A chunk is closed once its uncompressed records exceed this size, bytes.
+    compression_level : int
+        zstd level (1..22) or lz4 level (0..16).
+    library : str
+        The Header's library string.
     """
 
     def __init__(self, path: Path | str, *, compression: str = "zstd",
@@ -169,9 +174,9 @@ class McapFileWriter:
             index_records.append((channel_id, _INDEX_HEAD.pack(channel_id, len(body)) + body))
             self._index[channel_id] = array("Q")
         comp_name = self._compression.encode()
-        head = (_CHUNK_HEAD.pack(start, end, len(raw), zlib.crc32(raw))
+        head = (CHUNK_HEAD.pack(start, end, len(raw), zlib.crc32(raw))
                 + struct.pack("<I", len(comp_name)) + comp_name + struct.pack("<Q", len(compressed)))
-        chunk_record = _RECORD.pack(Opcode.CHUNK, len(head) + len(compressed)) + head
+        chunk_record = RECORD_HEAD.pack(Opcode.CHUNK, len(head) + len(compressed)) + head
         chunk_start = self._offset
         chunk_length = len(chunk_record) + len(compressed)
         parts = [chunk_record, compressed]
@@ -179,7 +184,7 @@ class McapFileWriter:
         position = chunk_start + chunk_length
         for channel_id, body in index_records:
             offsets[channel_id] = position
-            record = _RECORD.pack(Opcode.MESSAGE_INDEX, len(body)) + body
+            record = RECORD_HEAD.pack(Opcode.MESSAGE_INDEX, len(body)) + body
             parts.append(record)
             position += len(record)
         self._write(b"".join(parts))

@@ -41,7 +41,18 @@ def _time(ns: int) -> dict[str, int]:
 
 @dataclass(frozen=True)
 class QosProfile:
-    """One offered QoS profile of a recorded publisher (rmw policy names, durations in ns)."""
+    """One offered QoS profile of a recorded publisher.
+
+    Parameters
+    ----------
+    history, reliability, durability, liveliness : str
+        rmw policy names (``keep_last``, ``reliable``, ``volatile``, ``automatic``, ...).
+    depth : int
+        History depth.
+    deadline_ns, lifespan_ns, liveliness_lease_duration_ns : int
+        Durations, ns (``INFINITE_NS``: infinite).
+    avoid_ros_namespace_conventions : bool
+    """
 
     history: str = "keep_last"
     depth: int = 10
@@ -78,6 +89,7 @@ class QosProfile:
 
     @classmethod
     def from_yaml(cls, item: dict[str, Any]) -> QosProfile:
+        """The profile of one metadata.yaml entry (policy names, or the integers of version <= 8)."""
         def ns(value: dict[str, int]) -> int:
             return int(value["sec"]) * 1_000_000_000 + int(value["nsec"])
 
@@ -114,7 +126,17 @@ def parse_qos_profiles(value: Any) -> tuple[QosProfile, ...]:
 
 @dataclass(frozen=True)
 class TopicRecord:
-    """One ``topics_with_message_count`` entry."""
+    """One ``topics_with_message_count`` entry of ``metadata.yaml``.
+
+    Parameters
+    ----------
+    name, msgtype : str
+        Topic name and type.
+    message_count : int
+    offered_qos_profiles : tuple of QosProfile
+    type_description_hash : str
+    serialization_format : str
+    """
 
     name: str
     msgtype: str
@@ -127,7 +149,22 @@ class TopicRecord:
 def build_metadata(*, relative_file: str, topics: list[TopicRecord], starting_time_ns: int,
                    duration_ns: int, custom_data: dict[str, str] | None = None,
                    ros_distro: str = "") -> dict[str, Any]:
-    """The ``metadata.yaml`` mapping (version 9) of a one-file MCAP bag."""
+    """The ``metadata.yaml`` mapping (version 9) of a one-file MCAP bag.
+
+    Parameters
+    ----------
+    relative_file : str
+        Name of the MCAP file in the bag directory.
+    topics : list of TopicRecord
+    starting_time_ns, duration_ns : int
+        First log time and duration, ns.
+    custom_data : dict[str, str] or None
+    ros_distro : str
+
+    Returns
+    -------
+    dict[str, Any]
+    """
     count = sum(t.message_count for t in topics)
     start = {"nanoseconds_since_epoch": int(starting_time_ns)}
     duration = {"nanoseconds": int(duration_ns)}
@@ -178,7 +215,18 @@ _FILE_FIELDS = (("path", str), ("starting_time", dict), ("duration", dict), ("me
 
 
 def validate_metadata(metadata: Any) -> list[str]:
-    """Problems (empty list: valid) of a ``metadata.yaml`` mapping against the version-9 schema."""
+    """Check a ``metadata.yaml`` mapping against the version-9 schema.
+
+    Parameters
+    ----------
+    metadata : Any
+        The loaded mapping.
+
+    Returns
+    -------
+    list of str
+        The problems, one line each; empty when valid.
+    """
     if not isinstance(metadata, dict) or not isinstance(metadata.get(ROOT_KEY), dict):
         return [f"top-level key {ROOT_KEY!r} missing"]
     info = metadata[ROOT_KEY]
@@ -218,7 +266,22 @@ def validate_metadata(metadata: Any) -> list[str]:
 
 
 def read_metadata(bag_dir: Path) -> dict[str, Any]:
-    """Load and validate ``bag_dir/metadata.yaml`` (BagError naming the file and the problem)."""
+    """Load and validate ``bag_dir/metadata.yaml``.
+
+    Parameters
+    ----------
+    bag_dir : Path
+        The bag directory.
+
+    Returns
+    -------
+    dict[str, Any]
+
+    Raises
+    ------
+    BagError
+        Unreadable, empty, invalid YAML or not version-9 metadata: one line naming the file.
+    """
     path = Path(bag_dir) / METADATA_FILE
     try:
         text = path.read_text(encoding="utf-8")

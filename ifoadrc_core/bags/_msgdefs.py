@@ -35,11 +35,16 @@ _PRIMITIVES = frozenset({
 class MessageDefinition:
     """Schema of one message type as stored in a bag.
 
-    Attributes:
-        msgtype: ``pkg/msg/Name``.
-        encoding: MCAP schema encoding, ``"ros2msg"``.
-        text: the concatenated definition text (the MCAP schema data).
-        type_hash: ``RIHS01_<64 hex>`` or ``""`` when unknown.
+    Parameters
+    ----------
+    msgtype : str
+        ``pkg/msg/Name``.
+    encoding : str
+        MCAP schema encoding, ``"ros2msg"``.
+    text : str
+        The concatenated definition text (the MCAP schema data).
+    type_hash : str
+        ``RIHS01_<64 hex>``, or ``""`` when unknown.
     """
 
     msgtype: str
@@ -57,7 +62,13 @@ def normalize_msgtype(msgtype: str) -> str:
 
 
 def share_dirs() -> tuple[Path, ...]:
-    """The ``share`` directories searched for message packages, in priority order."""
+    """The ``share`` directories searched for message packages, in priority order.
+
+    Returns
+    -------
+    tuple of Path
+        ``share`` of every ``AMENT_PREFIX_PATH`` entry, then of the running Python prefix.
+    """
     prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     prefixes.append(sys.prefix)
     seen: list[Path] = []
@@ -132,6 +143,8 @@ def _type_hash_from_files(msgtype: str, dirs: tuple[Path, ...]) -> str:
 
 @functools.lru_cache(maxsize=1)
 def _fallback_store():
+    # rosbags is imported on first use (loading it builds its type stores): writing a bag of
+    # installed message types never needs it.
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_KILTED)
@@ -159,18 +172,28 @@ def _cached_definition(msgtype: str, dirs: tuple[Path, ...]) -> MessageDefinitio
 def message_definition(msgtype: str, dirs: tuple[Path, ...] | None = None) -> MessageDefinition:
     """The rosbag2-style ``ros2msg`` schema and RIHS01 hash of ``msgtype``.
 
-    Args:
-        msgtype: ``pkg/msg/Name`` (or ``pkg/Name``).
-        dirs: ``share`` directories to search; default :func:`share_dirs`.
+    Parameters
+    ----------
+    msgtype : str
+        ``pkg/msg/Name`` (or ``pkg/Name``).
+    dirs : tuple of Path or None
+        ``share`` directories to search; default :func:`share_dirs`.
 
-    Raises:
-        BagError: the type is neither installed nor in rosbags' Kilted store.
+    Returns
+    -------
+    MessageDefinition
+
+    Raises
+    ------
+    BagError
+        The type is neither installed nor in rosbags' Kilted store.
     """
     return _cached_definition(normalize_msgtype(msgtype), share_dirs() if dirs is None else dirs)
 
 
 def typestore_for(definitions: dict[str, str]):
     """A rosbags type store holding the given ``{msgtype: ros2msg schema text}`` definitions."""
+    # rosbags on first use, as in _fallback_store.
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     types: dict = {}

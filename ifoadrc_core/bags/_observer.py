@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..observers import make_observer
 from ._errors import BagError
 
 
@@ -21,13 +22,20 @@ from ._errors import BagError
 class SignalRef:
     """One scalar signal in a bag.
 
-    Attributes:
-        topic: the topic.
-        field: field path in the message (``data``, ``velocity``, ``status[0].values[2].value``).
-        name: for a per-message list (JointState ``name``), the entry to take; or None.
-        index: element of an array field (when ``name`` is None); None for a scalar field.
-        scale: factor applied to the values (unit conversion).
-        stamp: prefix of the ``builtin_interfaces/Time`` stamp field; ``""`` = log time.
+    Parameters
+    ----------
+    topic : str
+        The topic.
+    field : str
+        Field path in the message (``data``, ``velocity``, ``status[0].values[2].value``).
+    name : str or None
+        For a per-message list (JointState ``name``), the entry to take.
+    index : int or None
+        Element of an array field (when ``name`` is None); None for a scalar field.
+    scale : float
+        Factor applied to the values (unit conversion).
+    stamp : str
+        Prefix of the ``builtin_interfaces/Time`` stamp field; ``""`` for the log time.
     """
 
     topic: str
@@ -39,7 +47,29 @@ class SignalRef:
 
 
 def read_signal(series: dict, ref: SignalRef, bag_path: str = "") -> tuple[np.ndarray, np.ndarray]:
-    """(stamp ns int64, values float64) of ``ref`` from ``Bag.read_series`` output."""
+    """Stamps and values of one signal.
+
+    Parameters
+    ----------
+    series : dict[str, TopicSeries]
+        Output of ``Bag.read_series`` holding ``ref.topic``.
+    ref : SignalRef
+        The signal.
+    bag_path : str
+        The bag, for error messages.
+
+    Returns
+    -------
+    t_ns : numpy.ndarray
+        Stamps (int64 ns).
+    values : numpy.ndarray
+        Values times ``ref.scale`` (float64).
+
+    Raises
+    ------
+    BagError
+        The field, entry or element does not exist or is not a scalar signal.
+    """
     s = series[ref.topic]
     try:
         if ref.name is not None:
@@ -60,7 +90,17 @@ def read_signal(series: dict, ref: SignalRef, bag_path: str = "") -> tuple[np.nd
 
 @dataclass(frozen=True)
 class ObserverTrace:
-    """Estimates of a replayed observer: ``estimates[k] = [z_1..z_{n+1}, q_hat]`` at ``t_ns[k]``."""
+    """Estimates of a replayed observer.
+
+    Parameters
+    ----------
+    t_ns : numpy.ndarray
+        Stamps of the samples (int64 ns).
+    y, u : numpy.ndarray
+        Measurement and applied command of each sample.
+    estimates : numpy.ndarray
+        ``(n, N + 2)``: ``[z_1 .. z_{N+1}, q_hat]`` of each sample (N: observer order).
+    """
 
     t_ns: np.ndarray
     y: np.ndarray
@@ -68,6 +108,7 @@ class ObserverTrace:
     estimates: np.ndarray
 
     def names(self) -> list[str]:
+        """Column names of ``estimates``: ``z1 .. z{N+1}, q_hat``."""
         n = self.estimates.shape[1] - 1
         return [f"z{i + 1}" for i in range(n)] + ["q_hat"]
 
@@ -81,7 +122,22 @@ class ObserverTrace:
 
 def pair_samples(t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray, u: np.ndarray,
                  pairing: str = "stamp") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, y, u) of the paired samples (see module docstring)."""
+    """Pair each measurement with a command (see the module docstring).
+
+    Parameters
+    ----------
+    t_y, y : numpy.ndarray
+        Stamps (ns) and values of the measurement.
+    t_u, u : numpy.ndarray
+        Stamps (ns) and values of the command.
+    pairing : str
+        ``"stamp"``: the command of the same stamp; ``"hold"``: the latest at or before it.
+
+    Returns
+    -------
+    t, y, u : numpy.ndarray
+        The paired samples (measurements without a command left out).
+    """
     if pairing not in ("stamp", "hold"):
         raise ValueError(f"pairing={pairing!r} is not allowed: choose 'stamp' or 'hold'")
     order = np.argsort(t_u, kind="stable")
@@ -95,9 +151,29 @@ def pair_samples(t_y: np.ndarray, y: np.ndarray, t_u: np.ndarray, u: np.ndarray,
 
 def observer_replay(bag, config, y: SignalRef, u: SignalRef, *,
                     pairing: str = "stamp") -> ObserverTrace:
-    """Run the core ESO of ``config`` (an ``ESOConfig``) over the recorded y and u of ``bag``."""
-    from ..observers import make_observer
+    """Run the core ESO of ``config`` over the recorded y and u of ``bag``.
 
+    Parameters
+    ----------
+    bag : Bag
+        An open bag.
+    config : ESOConfig
+        The observer (``ifoadrc_core.observers``).
+    y, u : SignalRef
+        The measurement and the applied command.
+    pairing : str
+        ``"stamp"`` or ``"hold"`` (:func:`pair_samples`).
+
+    Returns
+    -------
+    ObserverTrace
+        ``z[k] = eso.step(u[k], y[k])`` per paired sample.
+
+    Raises
+    ------
+    BagError
+        A topic has no messages or no sample pairs.
+    """
     bag.require({y.topic, u.topic})
     series = bag.read_series(sorted({y.topic, u.topic}))
     t_y, ys = read_signal(series, y, str(bag.path))

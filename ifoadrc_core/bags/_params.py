@@ -65,7 +65,25 @@ def _value_msg(store, value: Any):
 def encode_parameter_event(node: str, new: dict[str, Any], stamp_ns: int, *,
                            changed: dict[str, Any] | None = None,
                            deleted: tuple[str, ...] = ()) -> bytes:
-    """CDR bytes of a ParameterEvent (serialized by rosbags, not by rclpy: see DESIGN.md)."""
+    """CDR bytes of an ``rcl_interfaces/msg/ParameterEvent``, serialized with rosbags.
+
+    Parameters
+    ----------
+    node : str
+        Fully qualified node name.
+    new : dict[str, Any]
+        ``new_parameters``: name -> Python value (bool, int, float, str, bytes or a list).
+    stamp_ns : int
+        Event stamp, ns since the epoch.
+    changed : dict[str, Any] or None
+        ``changed_parameters``.
+    deleted : tuple of str
+        ``deleted_parameters`` (names).
+
+    Returns
+    -------
+    bytes
+    """
     store = _store()
     types = store.types
     param = types["rcl_interfaces/msg/Parameter"]
@@ -79,7 +97,7 @@ def encode_parameter_event(node: str, new: dict[str, Any], stamp_ns: int, *,
 
 
 def parameter_value(value_msg) -> Any:
-    """The Python value of a (decoded) rcl_interfaces/msg/ParameterValue."""
+    """The Python value of a decoded ``rcl_interfaces/msg/ParameterValue`` (None if not set)."""
     kind = int(value_msg.type)
     return {
         _NOT_SET: lambda v: None, _BOOL: lambda v: bool(v.bool_value),
@@ -94,26 +112,56 @@ def parameter_value(value_msg) -> Any:
 
 @dataclass(frozen=True)
 class ParameterChange:
-    """One parameter set/declared/deleted during the recording (``value`` None when deleted)."""
+    """One parameter set, declared or deleted during the recording.
+
+    Parameters
+    ----------
+    log_time_ns, stamp_ns : int
+        Receive (log) time and event stamp, ns.
+    node : str
+        Node the parameter belongs to.
+    name : str
+        Parameter name.
+    value : Any
+        New value; None when deleted.
+    kind : str
+        ``"new"``, ``"changed"`` or ``"deleted"``.
+    """
 
     log_time_ns: int
     stamp_ns: int
     node: str
     name: str
     value: Any
-    kind: str  # "new" | "changed" | "deleted"
+    kind: str
 
 
 @dataclass
 class ParameterLog:
-    """Parameter state of the recorded nodes: start snapshot + every later change."""
+    """Parameter state of the recorded nodes: start snapshot and every later change.
+
+    Parameters
+    ----------
+    snapshot : dict[str, dict[str, Any]]
+        Node -> its parameters when recording started.
+    snapshot_time_ns : dict[str, int]
+        Node -> log time of its snapshot, ns.
+    changes : list of ParameterChange
+        The later changes in log-time order.
+    """
 
     snapshot: dict[str, dict[str, Any]] = field(default_factory=dict)
     snapshot_time_ns: dict[str, int] = field(default_factory=dict)
     changes: list[ParameterChange] = field(default_factory=list)
 
     def at(self, node: str, time_ns: int) -> dict[str, Any]:
-        """Parameters of ``node`` in force at log time ``time_ns`` (snapshot + earlier changes)."""
+        """Parameters of ``node`` in force at log time ``time_ns`` (ns).
+
+        Returns
+        -------
+        dict[str, Any]
+            The snapshot with every change logged at or before ``time_ns`` applied.
+        """
         state = dict(self.snapshot.get(node, {}))
         for change in self.changes:
             if change.node == node and change.log_time_ns <= time_ns:
@@ -131,6 +179,16 @@ def read_parameter_log(bag) -> ParameterLog:
     before that are not applied on top of it (the snapshot already holds their effect); events
     logged at or after it are, so a set racing with the request is never lost (re-applying a
     value the snapshot already holds changes nothing).
+
+    Parameters
+    ----------
+    bag : Bag
+        An open bag (topics ``/ifoadrc/parameter_snapshot`` and ``/parameter_events``, when
+        recorded).
+
+    Returns
+    -------
+    ParameterLog
     """
     log = ParameterLog()
     topics = [t for t in (SNAPSHOT_TOPIC, EVENTS_TOPIC) if t in bag.topics]

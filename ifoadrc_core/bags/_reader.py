@@ -21,7 +21,23 @@ _HEADER_DTYPE = np.dtype([("op", "u1"), ("length", "<u8"), ("channel", "<u2"), (
 
 @dataclass(frozen=True)
 class TopicInfo:
-    """A recorded topic (``channel_ids``: its MCAP channels, usually one)."""
+    """A recorded topic.
+
+    Parameters
+    ----------
+    name, msgtype : str
+        Topic name and message type (``pkg/msg/Name``).
+    message_count : int
+        Messages in the bag.
+    channel_ids : tuple of int
+        Its MCAP channels (usually one).
+    qos : tuple of QosProfile
+        Offered QoS profiles of the recorded publishers.
+    type_hash : str
+        ``RIHS01_...`` type hash, or ``""``.
+    definition : str
+        The stored ``ros2msg`` schema text.
+    """
 
     name: str
     msgtype: str
@@ -33,7 +49,18 @@ class TopicInfo:
 
 
 class RawMessage(NamedTuple):
-    """One recorded message as stored: CDR bytes, receive (log) and publish times in ns."""
+    """One recorded message as stored.
+
+    Parameters
+    ----------
+    topic : str
+    log_time_ns, publish_time_ns : int
+        Receive (log) and publish times, ns since the epoch.
+    sequence : int
+        MCAP sequence number.
+    data : bytes
+        The CDR bytes.
+    """
 
     topic: str
     log_time_ns: int
@@ -45,14 +72,19 @@ class RawMessage(NamedTuple):
 class Bag:
     """An open rosbag2 bag (directory with ``metadata.yaml`` + ``.mcap``, or a ``.mcap`` file).
 
-    Args:
-        path: the bag directory or its ``.mcap`` file.
-        tolerant: read a bag whose writer was killed (no footer/summary) or that has damaged
-            chunks: every complete, CRC-valid chunk is read, the rest is listed in ``problems``.
+    Parameters
+    ----------
+    path : Path or str
+        The bag directory or its ``.mcap`` file.
+    tolerant : bool
+        Read a bag whose writer was killed (no footer/summary) or that has damaged chunks:
+        every complete, CRC-valid chunk is read, the rest is listed in ``problems``.
 
-    Raises:
-        BagError: missing, empty, not MCAP, truncated/corrupt (unless tolerant), invalid
-            ``metadata.yaml``. Every message is one line naming the file.
+    Raises
+    ------
+    BagError
+        Missing, empty, not MCAP, truncated/corrupt (unless tolerant), invalid
+        ``metadata.yaml``. Every message is one line naming the file.
     """
 
     def __init__(self, path: Path | str, *, tolerant: bool = False) -> None:
@@ -156,10 +188,12 @@ class Bag:
 
     @property
     def message_count(self) -> int:
+        """Messages in the bag (all topics)."""
         return sum(t.message_count for t in self.topics.values())
 
     @property
     def time_range_ns(self) -> tuple[int, int]:
+        """(first, last) log time of the readable chunks, ns; (0, 0) without chunks."""
         chunks = self.contents.chunks
         if not chunks:
             return (0, 0)
@@ -232,7 +266,12 @@ class Bag:
                                                     heads["channel"].tolist(), starts, ends)]
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-        """Raw messages of ``topics`` (default all) in log-time order (ties: file order)."""
+        """Raw messages of ``topics`` (default: all) in log-time order (ties: file order).
+
+        Returns
+        -------
+        Iterator[RawMessage]
+        """
         channels = self._channel_map(topics)
         chunks = self._chunks_for(channels)
         if all(a.end_ns <= b.start_ns for a, b in zip(chunks, chunks[1:])):
@@ -250,7 +289,18 @@ class Bag:
                 yield msg
 
     def decoded(self, topics: Iterable[str] | None = None) -> Iterator[tuple[RawMessage, object]]:
-        """(raw message, rosbags-decoded object) pairs in log-time order."""
+        """Messages of ``topics`` (default: all) decoded with rosbags, in log-time order.
+
+        Returns
+        -------
+        Iterator[tuple[RawMessage, object]]
+            (raw message, decoded message object) pairs.
+
+        Raises
+        ------
+        BagError
+            A message does not decode.
+        """
         store = self.typestore
         for msg in self.messages(topics):
             try:
@@ -264,8 +314,18 @@ class Bag:
                     ) -> dict[str, TopicSeries]:
         """Columns of every message of ``topics``, each chunk decompressed once.
 
-        ``skip_damaged``: a chunk that does not decompress, fails its CRC or has a bad index is
-        left out (one line per chunk appended to ``problems``) instead of raising BagError.
+        Parameters
+        ----------
+        topics : iterable of str
+            Topics to read.
+        skip_damaged : bool
+            Leave out a chunk that does not decompress, fails its CRC or has a bad index (one
+            line per chunk appended to ``problems``) instead of raising BagError.
+
+        Returns
+        -------
+        dict[str, TopicSeries]
+            Topic -> its columns.
         """
         topics = list(topics)
         channels = self._channel_map(topics)
@@ -311,12 +371,40 @@ class Bag:
             out[topic] = TopicSeries(topic, self.topics[topic].msgtype, log, pub, seq, fields)
         return out
 
+    def drop_damaged_chunks(self, topics: Iterable[str]) -> list[str]:
+        """Leave out, for every later read, each chunk that does not read for ``topics``.
+
+        A chunk is left out when it does not decompress, fails its CRC or has a message index
+        that does not match its records.
+
+        Parameters
+        ----------
+        topics : iterable of str
+            Topics whose channels the chunks are checked for.
+
+        Returns
+        -------
+        list of str
+            One line per chunk left out (the BagError message and ``(chunk left out)``).
+        """
+        channels = self._channel_map(topics)
+        good, notes = [], []
+        for ref in self.contents.chunks:
+            try:
+                self._chunk_records(ref, channels)
+                good.append(ref)
+            except BagError as exc:
+                notes.append(f"{exc} (chunk left out)")
+        self.contents.chunks[:] = good
+        return notes
+
     def series(self, topic: str, *, skip_damaged: bool = False) -> TopicSeries:
         """Columns of every message of one topic (see :class:`TopicSeries`)."""
         return self.read_series([topic], skip_damaged=skip_damaged)[topic]
 
     # -- lifetime --------------------------------------------------------------------------------
     def close(self) -> None:
+        """Close the MCAP file."""
         self._file.close()
 
     def __enter__(self) -> Bag:
@@ -327,5 +415,17 @@ class Bag:
 
 
 def open_bag(path: Path | str, *, tolerant: bool = False) -> Bag:
-    """Open a bag for reading (see :class:`Bag`)."""
+    """Open a bag for reading.
+
+    Parameters
+    ----------
+    path : Path or str
+        The bag directory or its ``.mcap`` file.
+    tolerant : bool
+        Also read a bag cut short or with damaged chunks (see :class:`Bag`).
+
+    Returns
+    -------
+    Bag
+    """
     return Bag(path, tolerant=tolerant)

@@ -15,17 +15,36 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ._errors import BagError
 from ._mcap_reader import McapContents, chunk_index, open_mcap, read_chunk, verify
 from ._mcap_writer import McapFileWriter
-from ._metadata import METADATA_FILE, ROOT_KEY, parse_qos_profiles, read_metadata
+from ._metadata import (METADATA_FILE, ROOT_KEY, TopicRecord, build_metadata, parse_qos_profiles, read_metadata,
+                        write_metadata)
 from ._writer import RECORDING_METADATA, finish_bag
 
 
 @dataclass(frozen=True)
 class RepairReport:
-    """What :func:`repair_bag` did (``action``: ``none`` | ``metadata`` | ``rewritten``)."""
+    """What :func:`repair_bag` did.
+
+    Parameters
+    ----------
+    bag : Path
+        The bag directory.
+    action : str
+        ``"none"`` (intact), ``"metadata"`` (metadata.yaml rewritten) or ``"rewritten"`` (MCAP
+        file rebuilt).
+    topics : dict[str, int]
+        Topic -> messages in the repaired bag.
+    chunks : int
+        Chunks in the repaired bag.
+    problems : tuple of str
+        The damage found.
+    backup : Path or None
+        Where the damaged original was kept.
+    """
 
     bag: Path
     action: str
@@ -36,9 +55,11 @@ class RepairReport:
 
     @property
     def message_count(self) -> int:
+        """Messages in the repaired bag."""
         return sum(self.topics.values())
 
     def summary(self) -> str:
+        """One line: the bag, what was done, messages and chunks, the backup."""
         what = {"none": "intact, nothing to repair", "metadata": "metadata.yaml rewritten",
                 "rewritten": "MCAP file rebuilt and metadata.yaml written"}[self.action]
         text = f"{self.bag}: {what}; {self.message_count} messages in {self.chunks} chunks"
@@ -99,12 +120,21 @@ def _metadata_is_current(bag_dir: Path, contents: McapContents) -> bool:
 def repair_bag(path: Path | str, *, backup: bool = True) -> RepairReport:
     """Make the bag at ``path`` (directory or ``.mcap``) readable by every rosbag2 reader.
 
-    Args:
-        path: bag directory or its ``.mcap`` file.
-        backup: keep the damaged original as ``<name>.mcap.damaged`` (else delete it).
+    Parameters
+    ----------
+    path : Path or str
+        Bag directory or its ``.mcap`` file.
+    backup : bool
+        Keep the damaged original as ``<name>.mcap.damaged`` (else delete it).
 
-    Raises:
-        BagError: nothing readable (missing, empty, not MCAP, no header).
+    Returns
+    -------
+    RepairReport
+
+    Raises
+    ------
+    BagError
+        Nothing readable (missing, empty, not MCAP, no header).
     """
     bag_dir, mcap_path = _locate(Path(path))
     with open(mcap_path, "rb") as f:
@@ -131,13 +161,9 @@ def repair_bag(path: Path | str, *, backup: bool = True) -> RepairReport:
 
 def _rewrite_metadata(bag_dir: Path, f, contents: McapContents, counts) -> RepairReport:
     """Complete MCAP, stale metadata.yaml: rebuild the metadata from the file itself."""
-    from ._metadata import TopicRecord, build_metadata, write_metadata
-
     custom, distro = _custom_data(contents)
     rosbag2 = contents.metadata.get("rosbag2", {}).get("serialized_metadata")
     if rosbag2:
-        import yaml
-
         try:
             saved = yaml.safe_load(rosbag2)
             custom = {**custom, **(saved.get("custom_data") or {})}

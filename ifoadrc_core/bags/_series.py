@@ -16,6 +16,15 @@ class TopicSeries:
     ``fields`` maps a field path (``header.stamp.sec``, ``velocity``, ``name``, ``data``) to an
     array with one row per message; a primitive sequence of constant length k is ``(n, k)``; a
     field whose shape changes between messages is an object array.
+
+    Parameters
+    ----------
+    topic, msgtype : str
+        Topic name and message type.
+    log_time_ns, publish_time_ns, sequence : numpy.ndarray
+        Receive (log) time, publish time (int64 ns) and sequence number of each message.
+    fields : dict[str, numpy.ndarray]
+        Field path -> column.
     """
 
     topic: str
@@ -36,13 +45,45 @@ class TopicSeries:
                            f"{', '.join(sorted(self.fields)) or 'none (no messages)'}") from None
 
     def stamp_ns(self, prefix: str = "header.stamp") -> np.ndarray:
-        """``sec * 1e9 + nanosec`` of a ``builtin_interfaces/Time`` field, as int64 ns."""
+        """``sec * 1e9 + nanosec`` of a ``builtin_interfaces/Time`` field.
+
+        Parameters
+        ----------
+        prefix : str
+            Path of the Time field.
+
+        Returns
+        -------
+        numpy.ndarray
+            int64 ns per message.
+        """
         return (self[f"{prefix}.sec"].astype(np.int64) * 1_000_000_000
                 + self[f"{prefix}.nanosec"].astype(np.int64))
 
     def named(self, path: str, name: str, names: str = "name") -> np.ndarray:
-        """Column ``path`` at the entry called ``name`` in the per-message list ``names``
-        (JointState style: ``series.named("velocity", "rotor")``)."""
+        """Column ``path`` at the entry called ``name`` in the per-message list ``names``.
+
+        JointState style: ``series.named("velocity", "rotor")``.
+
+        Parameters
+        ----------
+        path : str
+            An array field (``position``, ``velocity``).
+        name : str
+            The entry.
+        names : str
+            The field listing the entry names.
+
+        Returns
+        -------
+        numpy.ndarray
+            One value per message.
+
+        Raises
+        ------
+        KeyError
+            ``name`` is not one constant entry of ``names``.
+        """
         labels = self[names]
         hits = np.nonzero(labels[0] == name)[0] if len(self) else np.array([], dtype=int)
         if len(self) == 0 or hits.size != 1 or np.any(labels != labels[0]):

@@ -31,14 +31,26 @@ class BagWriter:
 
     Messages are written as given (CDR bytes as received); nothing is decoded or re-encoded.
 
-    Args:
-        path: bag directory to create (must not exist; its parent is created).
-        compression: MCAP chunk compression ``zstd`` | ``lz4`` | ``none``.
-        chunk_size_bytes: uncompressed chunk size that closes a chunk.
-        compression_level: zstd 1..22 / lz4 0..16.
-        ros_distro: written to ``metadata.yaml`` (``ros_distro``).
-        recording_info: string map stored at once as the MCAP metadata record
-            ``ifoadrc.recording`` (and restored by repair into ``custom_data``).
+    Parameters
+    ----------
+    path : Path or str
+        Bag directory to create (must not exist; its parent is created).
+    compression : str
+        MCAP chunk compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
+    chunk_size_bytes : int
+        Uncompressed chunk size that closes a chunk, bytes.
+    compression_level : int
+        zstd 1..22, lz4 0..16.
+    ros_distro : str
+        Written to ``metadata.yaml`` (``ros_distro``).
+    recording_info : dict[str, str] or None
+        String map stored at once as the MCAP metadata record ``ifoadrc.recording`` (and
+        restored by repair into ``custom_data``).
+
+    Raises
+    ------
+    BagError
+        The directory exists or cannot be created.
     """
 
     def __init__(self, path: Path | str, *, compression: str = "zstd",
@@ -65,7 +77,24 @@ class BagWriter:
 
     def add_topic(self, name: str, msgtype: str, *, qos: tuple[QosProfile, ...] = (),
                   definition: MessageDefinition | None = None) -> int:
-        """Register a topic; returns the channel id to pass to :meth:`write`."""
+        """Register a topic.
+
+        Parameters
+        ----------
+        name : str
+            Topic name.
+        msgtype : str
+            ``pkg/msg/Name`` or ``pkg/Name``.
+        qos : tuple of QosProfile
+            Offered QoS profiles of the publishers.
+        definition : MessageDefinition or None
+            The schema; default :func:`message_definition` of ``msgtype``.
+
+        Returns
+        -------
+        int
+            The channel id to pass to :meth:`write`.
+        """
         msgtype = normalize_msgtype(msgtype)
         if name in self._topics:
             raise ValueError(f"topic {name!r} is already in the bag")
@@ -86,7 +115,21 @@ class BagWriter:
 
     def write(self, channel_id: int, log_time_ns: int, data: bytes | bytearray | memoryview,
               publish_time_ns: int | None = None, sequence: int = 0) -> None:
-        """Append one serialized message (log time = receive time, ns since the epoch)."""
+        """Append one serialized message.
+
+        Parameters
+        ----------
+        channel_id : int
+            From :meth:`add_topic`.
+        log_time_ns : int
+            Receive time, ns since the epoch.
+        data : bytes-like
+            The CDR bytes, stored as they are.
+        publish_time_ns : int or None
+            Publish time, ns; default ``log_time_ns``.
+        sequence : int
+            MCAP sequence number.
+        """
         self._mcap.write(channel_id, log_time_ns, data,
                          log_time_ns if publish_time_ns is None else publish_time_ns, sequence)
 
@@ -96,13 +139,16 @@ class BagWriter:
 
     @property
     def message_count(self) -> int:
+        """Messages written so far."""
         return self._mcap.message_count
 
     @property
     def bytes_written(self) -> int:
+        """Bytes handed to the OS so far."""
         return self._mcap.bytes_written
 
     def topic_counts(self) -> dict[str, int]:
+        """Topic name -> messages written so far."""
         counts = self._mcap.channel_message_counts
         return {t.name: counts[t.channel_id] for t in self._topics.values()}
 

@@ -41,7 +41,24 @@ class ScoringError(Exception):
 
 def open_for_scoring(path: Path | str):
     """Open a bag strictly; if it is truncated or damaged, reopen it tolerantly (every complete
-    chunk). Returns ``(bag, problems)``; ``BagError`` when nothing can be read."""
+    chunk).
+
+    Parameters
+    ----------
+    path : Path or str
+        Bag directory or ``.mcap`` file.
+
+    Returns
+    -------
+    bag : Bag
+    problems : list of str
+        One line per problem found (the strict error first when it was reopened).
+
+    Raises
+    ------
+    BagError
+        Nothing can be read.
+    """
     try:
         bag = open_bag(path)
         return bag, list(bag.problems)
@@ -73,22 +90,6 @@ def _find_topic(bag, namespace: str | None, name: str, required: bool = True) ->
     return hits[0]
 
 
-def _drop_damaged_chunks(bag, topics: list[str]) -> list[str]:
-    """Remove the chunks of ``bag`` that fail to decompress or to index (CRC, bad index) from
-    its chunk list; returns one line per removed chunk. Uses the reader's chunk access (see the
-    report: a ``skip_damaged`` option of ``Bag.read_series`` would replace this)."""
-    channels = bag._channel_map(topics)
-    good, notes = [], []
-    for ref in bag.contents.chunks:
-        try:
-            bag._chunk_records(ref, channels)
-            good.append(ref)
-        except BagError as exc:
-            notes.append(f"{exc} (chunk left out)")
-    bag.contents.chunks[:] = good
-    return notes
-
-
 def _dedupe(stamps: np.ndarray) -> np.ndarray:
     """Indices of the first message of each stamp, in stamp order."""
     _, first = np.unique(stamps, return_index=True)
@@ -116,11 +117,27 @@ def _evaluate(profile, t: np.ndarray) -> np.ndarray:
 
 
 def run_from_bag(path: Path | str, *, namespace: str | None = None) -> Run:
-    """The :class:`Run` recorded in the bag at ``path`` (directory or ``.mcap``).
+    """The :class:`Run` recorded in the bag at ``path``.
 
-    Raises ``ScoringError`` / ``BagError`` (one line naming the file) when the bag is missing,
-    empty, unreadable, or lacks the measurement topic. A truncated or damaged bag is read as far
-    as its complete chunks go; ``Run.problems`` says so.
+    A truncated or damaged bag is read as far as its complete chunks go; ``Run.problems`` says
+    so.
+
+    Parameters
+    ----------
+    path : Path or str
+        Bag directory or ``.mcap`` file.
+    namespace : str or None
+        Namespace of the stack's topics; default: the one found in the bag.
+
+    Returns
+    -------
+    Run
+
+    Raises
+    ------
+    ScoringError, BagError
+        One line naming the file: the bag is missing, empty, unreadable, or lacks the
+        measurement topic or a reference.
     """
     bag, problems = open_for_scoring(path)
     with bag:
@@ -134,7 +151,7 @@ def run_from_bag(path: Path | str, *, namespace: str | None = None) -> Run:
             try:
                 series = bag.read_series(topics)
             except BagError:  # a damaged chunk: leave out every chunk that does not read
-                problems += _drop_damaged_chunks(bag, topics)
+                problems += bag.drop_damaged_chunks(topics)
                 series = bag.read_series(topics)
         except (KeyError, ValueError) as exc:
             raise ScoringError(f"{bag.path}: {meas_topic} cannot be decoded: {exc}") from None

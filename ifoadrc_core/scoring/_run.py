@@ -44,7 +44,18 @@ class Label:
     other closed-loop setting (``settings``: sorted (name, value) pairs; plant ones prefixed
     ``plant.``), which together with the step identify its gain group.
 
-    kp : effective proportional gain ``K * <alg>.kp`` (K_fp or K_ip); kd_s : ``io.kd`` (IO only).
+    Parameters
+    ----------
+    algorithm : str
+        ``"io"``, ``"fo"``, ``"ifo"`` (``"unknown"`` when not recorded).
+    gain_scale : float or None
+        Gain scale K.
+    kp : float or None
+        Effective proportional gain ``K * <alg>.kp`` (K_fp or K_ip).
+    kd_s : float or None
+        ``io.kd`` (IO only), s.
+    settings : tuple of (str, Any)
+        Every other closed-loop parameter, sorted by name.
     """
 
     algorithm: str
@@ -55,7 +66,20 @@ class Label:
 
 
 def label_of(controller: Mapping[str, Any], plant: Mapping[str, Any] | None = None) -> Label:
-    """The :class:`Label` of a controller/plant parameter state (missing names give None)."""
+    """The :class:`Label` of a controller/plant parameter state.
+
+    Parameters
+    ----------
+    controller : Mapping[str, Any]
+        Controller parameters (ROS names).
+    plant : Mapping[str, Any] or None
+        Plant parameters.
+
+    Returns
+    -------
+    Label
+        Missing names give None.
+    """
     alg = str(controller.get("algorithm", "unknown"))
     k = controller.get("gain_scale")
     k = None if k is None else float(k)
@@ -69,17 +93,37 @@ def label_of(controller: Mapping[str, Any], plant: Mapping[str, Any] | None = No
 
 
 def relevant_changes(before: Mapping[str, Any], after: Mapping[str, Any]) -> tuple[str, ...]:
-    """Names of closed-loop parameters whose value differs between two states."""
+    """Names of closed-loop parameters whose value differs between two states.
+
+    Parameters
+    ----------
+    before, after : Mapping[str, Any]
+        Parameter states.
+
+    Returns
+    -------
+    tuple of str
+        Sorted names; passive parameters (run control, publishing, ``reference.*``) left out.
+    """
     names = set(before) | set(after)
     return tuple(sorted(n for n in names if _active(n) and before.get(n) != after.get(n)))
 
 
 @dataclass(frozen=True)
 class Epoch:
-    """Parameter state in force from sample ``index`` (time ``t_s``) on.
+    """Parameter state in force from sample ``index`` on.
 
-    changed : names (``plant.`` prefixed for the plant) that changed at this epoch's start with
-        an effect on the closed loop (empty for the first epoch and for passive changes).
+    Parameters
+    ----------
+    index : int
+        First sample of the epoch.
+    t_s : float
+        Its time, s.
+    controller, plant : Mapping[str, Any]
+        Parameters of the controller and the plant.
+    changed : tuple of str
+        Names (``plant.`` prefixed for the plant) that changed at this epoch's start with an
+        effect on the closed loop (empty for the first epoch and for passive changes).
     """
 
     index: int
@@ -90,22 +134,44 @@ class Epoch:
 
     @property
     def label(self) -> Label:
+        """The :class:`Label` of this state."""
         return label_of(self.controller, self.plant)
 
 
 @dataclass(frozen=True)
 class Run:
-    """Time series of one run (``t_s`` strictly increasing, simulation time).
+    """Time series of one run.
 
-    output : the scored loop output (PMSM: speed feedback n_f in r/min; LTI: y).
-    reference : the reference in force at each sample (same unit).
-    reference_before : the reference before the first sample (a step at the first sample when
-        it differs from ``reference[0]``); default ``reference[0]``.
-    epochs : parameter states, ``epochs[0].index == 0``, indices increasing.
-    gaps : sample indices i where samples are missing just before i (unreadable chunks).
-    unit, unit_tag : unit of output/reference ("r/min") and its tag in row names ("rpm").
-    aux : other columns (same length), e.g. ``i_q_A`` for the plots.
-    problems : one-line notes from reading (tolerated damage, missing snapshot, ...).
+    Parameters
+    ----------
+    source : str
+        Where it came from (bag path or trace name).
+    t_s : numpy.ndarray
+        Simulation time, strictly increasing, s.
+    output : numpy.ndarray
+        The scored loop output (PMSM: speed feedback n_f in r/min; LTI: y).
+    reference : numpy.ndarray
+        The reference in force at each sample (same unit).
+    epochs : tuple of Epoch
+        Parameter states, ``epochs[0].index == 0``, indices increasing.
+    reference_before : float or None
+        The reference before the first sample (a step at the first sample when it differs
+        from ``reference[0]``); default ``reference[0]``.
+    gaps : tuple of int
+        Sample indices i where samples are missing just before i (unreadable chunks).
+    output_name : str
+        Name of the output entry (``speed_rpm``, ``y``).
+    unit, unit_tag : str
+        Unit of output/reference (``"r/min"``) and its tag in row names (``"rpm"``).
+    aux : Mapping[str, numpy.ndarray]
+        Other columns (same length), e.g. ``i_q_A`` for the plots.
+    problems : tuple of str
+        One-line notes from reading (tolerated damage, missing snapshot, ...).
+
+    Raises
+    ------
+    ValueError
+        Shapes differ, time not increasing, or epochs not starting at 0 in increasing order.
     """
 
     source: str
@@ -156,12 +222,33 @@ def run_from_trace(trace: Any, controller: Mapping[str, Any], *,
                    source: str = "", aux: Sequence[str] = ("i_q_ref_A",)) -> Run:
     """A :class:`Run` of an in-process ``ifoadrc_core.simulation.Trace``.
 
-    controller : controller parameters in force at the start (ROS names, e.g. ``{"algorithm":
-        "ifo", "gain_scale": 1.0, "ifo.kp": 750.0, ...}``).
-    changes : ``(t_s, {name: value})`` controller parameter changes (names prefixed ``plant.``
-        go to the plant state), in force from the first sample with t >= t_s.
-    reference_before : reference before the first sample (default: 0 for a run that starts from
-        rest at t = 0, as ``section6_scenario``'s step does; else ``reference[0]``).
+    Parameters
+    ----------
+    trace : Trace
+        The simulated run (``t_s``, ``reference`` and ``output`` columns).
+    controller : Mapping[str, Any]
+        Controller parameters in force at the start (ROS names, e.g. ``{"algorithm": "ifo",
+        "gain_scale": 1.0, "ifo.kp": 750.0, ...}``).
+    changes : sequence of (float, Mapping[str, Any])
+        ``(t_s, {name: value})`` controller parameter changes (names prefixed ``plant.`` go to
+        the plant state), in force from the first sample with t >= t_s.
+    plant : Mapping[str, Any] or None
+        Plant parameters at the start.
+    output : str
+        Trace column scored.
+    reference_before : float or None
+        Reference before the first sample (default: 0 for a run that starts from rest at
+        t = 0, as ``section6_scenario``'s step does; else ``reference[0]``).
+    unit, unit_tag : str
+        Unit of the output and its tag in row names.
+    source : str
+        Name of the run (default: the trace's ``name``).
+    aux : sequence of str
+        Trace columns kept in ``Run.aux``.
+
+    Returns
+    -------
+    Run
     """
     t = np.asarray(trace.t_s, dtype=float)
     ref = np.asarray(trace["reference"], dtype=float)

@@ -26,7 +26,20 @@ __all__ = ["SegmentScore", "GainGroup", "Scores", "score_run", "score_runs", "ga
 
 @dataclass(frozen=True)
 class SegmentScore:
-    """A segment with its metrics (None with ``reason`` when it is not scored)."""
+    """A segment with its metrics.
+
+    Parameters
+    ----------
+    source : str
+        The run it belongs to.
+    segment : Segment
+    metrics : StepMetrics or None
+        Metrics on the output normalized by the step; None when not scored.
+    reason : str or None
+        Why it is not scored.
+    unit, unit_tag : str
+        Unit of the run and its tag in row names.
+    """
 
     source: str
     segment: Segment
@@ -36,7 +49,14 @@ class SegmentScore:
     unit_tag: str = "rpm"
 
     def row(self) -> dict[str, Any]:
-        """Table row: the studies' ``table`` fields first, then the segment's details."""
+        """Table row: the studies' ``table`` fields first, then the segment's details.
+
+        Returns
+        -------
+        dict[str, Any]
+            ``step_row`` fields (per unit of the step), then ``peak_<unit>``,
+            ``steady_state_error_<unit>``, IAE and ITAE in the run's unit and the segment.
+        """
         s, lab = self.segment, self.segment.label
         extra: dict[str, Any] = {
             "source": self.source, "segment": s.index, "kind": s.kind, "t_start_s": s.t_start_s,
@@ -56,7 +76,19 @@ class SegmentScore:
 
 @dataclass(frozen=True)
 class GainGroup:
-    """Step responses that differ only in their gains (see the module docstring)."""
+    """Step responses that differ only in their gains (see the module docstring).
+
+    Parameters
+    ----------
+    algorithm : str
+    step_from, step_to : float
+        The step r_0 -> r_1 (run unit).
+    settings : tuple of (str, Any)
+        The closed-loop settings all members share.
+    members : tuple of SegmentScore
+        Sorted by gain scale.
+    unit : str
+    """
 
     algorithm: str
     step_from: float
@@ -67,17 +99,21 @@ class GainGroup:
 
     @property
     def overshoot_fluctuation(self) -> float:
+        """``(max M_K - min M_K) / 1`` over the members (per unit of the step)."""
         return overshoot_fluctuation([m.metrics.peak for m in self.members], 1.0)
 
     @property
     def gain_scales(self) -> list[float | None]:
+        """Gain scale K of each member."""
         return [m.segment.label.gain_scale for m in self.members]
 
     @property
     def name(self) -> str:
+        """``"<algorithm> <r_0> -> <r_1> <unit>"``."""
         return f"{self.algorithm} {self.step_from:g} -> {self.step_to:g} {self.unit}"
 
     def as_dict(self) -> dict[str, Any]:
+        """The group as plain data (``overshoot_fluctuation_groups`` of results.json)."""
         return {"algorithm": self.algorithm, "step_from": self.step_from, "step_to": self.step_to,
                 "unit": self.unit, "gain_scales": self.gain_scales,
                 "peaks": [m.metrics.peak for m in self.members],
@@ -99,6 +135,15 @@ def gain_groups(scores: Iterable[SegmentScore]) -> list[GainGroup]:
     know: a parameter missing on one side (a bag without the plant's snapshot, a node version
     with one parameter more) does not split a group. A segment compatible with several groups
     joins the one sharing the most known parameters with it; on a tie it opens its own.
+
+    Parameters
+    ----------
+    scores : iterable of SegmentScore
+        Unscored segments are left out.
+
+    Returns
+    -------
+    list of GainGroup
     """
     groups: list[tuple[tuple, list[SegmentScore]]] = []
     for sc in scores:
@@ -144,13 +189,22 @@ def _score_segment(run: Run, seg: Segment, min_samples: int, tail_fraction: floa
 
 @dataclass
 class Scores:
-    """Scores of one or more runs: every segment, the scored rows, the gain groups."""
+    """Scores of one or more runs: every segment, the scored rows, the gain groups.
+
+    Parameters
+    ----------
+    segments : list of SegmentScore
+        Every segment of every run, scored or not.
+    runs : list of Run
+        The runs scored.
+    """
 
     segments: list[SegmentScore] = field(default_factory=list)
     runs: list[Run] = field(default_factory=list)
 
     @property
     def scored(self) -> list[SegmentScore]:
+        """The scored segments."""
         return [s for s in self.segments if s.metrics is not None]
 
     def rows(self) -> list[dict[str, Any]]:
@@ -163,6 +217,7 @@ class Scores:
                                            else r["gain_scale"], r["source"], r["t_start_s"]))
 
     def groups(self) -> list[GainGroup]:
+        """The gain groups of the scored segments (:func:`gain_groups`)."""
         return gain_groups(self.scored)
 
     def fluctuation(self) -> dict[str, float]:
@@ -181,6 +236,7 @@ class Scores:
         return out
 
     def extend(self, other: "Scores") -> None:
+        """Append the segments and runs of ``other``."""
         self.segments += other.segments
         self.runs += other.runs
 
@@ -188,15 +244,35 @@ class Scores:
 def score_run(run: Run, *, min_samples: int = 10, tail_fraction: float = 0.02) -> Scores:
     """Split ``run`` (:func:`split_segments`) and score every step-response segment.
 
-    min_samples : shorter step segments are listed but not scored. tail_fraction : share of a
-    segment averaged for its final value (``metrics.step_metrics``).
+    Parameters
+    ----------
+    run : Run
+    min_samples : int
+        Shorter step segments are listed but not scored.
+    tail_fraction : float
+        Share of a segment averaged for its final value (``metrics.step_metrics``).
+
+    Returns
+    -------
+    Scores
     """
     segs = split_segments(run)
     return Scores([_score_segment(run, s, min_samples, tail_fraction) for s in segs], [run])
 
 
 def score_runs(runs: Sequence[Run], **options: Any) -> Scores:
-    """:func:`score_run` of each run, joined."""
+    """:func:`score_run` of each run, joined.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+    **options
+        Keyword arguments of :func:`score_run`.
+
+    Returns
+    -------
+    Scores
+    """
     out = Scores()
     for run in runs:
         out.extend(score_run(run, **options))

@@ -27,12 +27,25 @@ __all__ = ["Segment", "split_segments"]
 class Segment:
     """Samples ``[start, stop)`` of a run.
 
-    kind : "reference step" (one-sample transition), "reference ramp" (over several samples),
-        "parameter change", "gap" (after missing samples) or "start" (first segment without a
-        step).
-    step_from, step_to : reference before the boundary and after the transition (equal unless
-        the segment is a step response).
-    changed : closed-loop parameters that changed at the boundary.
+    Parameters
+    ----------
+    index : int
+        Position in the run's segments.
+    start, stop : int
+        Sample range.
+    t_start_s, t_end_s : float
+        Times of the first and last sample, s.
+    kind : str
+        ``"reference step"`` (one-sample transition), ``"reference ramp"`` (over several
+        samples), ``"parameter change"``, ``"gap"`` (after missing samples) or ``"start"``
+        (first segment without a step).
+    step_from, step_to : float
+        Reference before the boundary and after the transition (equal unless the segment is
+        a step response).
+    label : Label
+        Parameters in force at its first sample.
+    changed : tuple of str
+        Closed-loop parameters that changed at the boundary.
     """
 
     index: int
@@ -48,10 +61,12 @@ class Segment:
 
     @property
     def is_step(self) -> bool:
+        """True for a step response (a reference transition with r_1 != r_0 starts it)."""
         return self.kind in ("reference step", "reference ramp") and self.step_to != self.step_from
 
     @property
     def samples(self) -> int:
+        """Number of samples."""
         return self.stop - self.start
 
 
@@ -71,7 +86,16 @@ def _transitions(ref: np.ndarray, before: float) -> list[tuple[int, int]]:
 
 
 def split_segments(run: Run) -> list[Segment]:
-    """The segments of ``run`` in time order (see the module docstring)."""
+    """The segments of ``run`` in time order (see the module docstring).
+
+    Parameters
+    ----------
+    run : Run
+
+    Returns
+    -------
+    list of Segment
+    """
     n = len(run)
     if n == 0:
         return []

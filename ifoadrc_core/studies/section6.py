@@ -33,15 +33,11 @@ from ..motors import MOTOR_60ST_M00630C, MOTOR_SOURCES, PAPER_SCALING, PAPER_SPE
     speed_loop_plant
 from ..simulation import (SECTION6, Step, identify_speed_loop_plant, run_batch, section6_scenario)
 from . import _section6_figures as fig
-from .score import _clean
+from ._common import LABEL, json_ready, progress_printer
 
 ALGORITHMS = ("io", "fo", "ifo")
-LABEL = fig.LABEL
 TS = 1.0 / SECTION6["current_loop_rate_hz"]
-
-
-def _progress(msg: str) -> None:
-    print(f"[section6 {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+_progress = progress_printer("section6")
 
 
 def _variants(realization: str) -> list[tuple[str, str]]:
@@ -63,6 +59,30 @@ def _metrics_row(alg: str, k: float, trace: Any, amplitude: float, realization: 
 
 def step_tables(amplitude: float, duration: float, scales: tuple[float, ...], realization: str,
                 processes: int) -> tuple[list[dict[str, Any]], dict[str, float], dict[str, Any]]:
+    """The step responses of ``table_2``: every algorithm at every gain scale.
+
+    Parameters
+    ----------
+    amplitude : float
+        Speed step 0 -> amplitude, r/min.
+    duration : float
+        Simulated time of each run, s.
+    scales : tuple of float
+        Gain scales K on K_fp and K_ip.
+    realization : str
+        ESO realization of FO/IFO (``"faithful"`` or ``"integral"``).
+    processes : int
+        Worker processes of the batch.
+
+    Returns
+    -------
+    rows : list of dict
+        Table rows (metrics of n_f per unit of the step).
+    fluctuation : dict[str, float]
+        Overshoot fluctuation per algorithm.
+    traces : dict[tuple[str, float], Trace]
+        ``(alg, K) -> trace``.
+    """
     pairs = [(a, r, k) for a, r in _variants(realization) for k in scales]
     scs = [section6_scenario(a, k, step_rpm=amplitude, duration_s=duration, realization=r) if a != "io"
            else section6_scenario(a, k, step_rpm=amplitude, duration_s=duration) for a, r, k in pairs]
@@ -74,6 +94,30 @@ def step_tables(amplitude: float, duration: float, scales: tuple[float, ...], re
 
 def load_rejection(amplitude: float, realization: str, load_N_m: float, t_load: float, duration: float,
                    processes: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Load-torque step during the speed step, K = 1: dip, 1 % recovery time, final shift.
+
+    Parameters
+    ----------
+    amplitude : float
+        Speed step 0 -> amplitude, r/min.
+    realization : str
+        ESO realization of FO/IFO.
+    load_N_m : float
+        Load-torque step, N m.
+    t_load : float
+        Time of the load step, s.
+    duration : float
+        Simulated time of each run, s.
+    processes : int
+        Worker processes of the batch.
+
+    Returns
+    -------
+    rows : list of dict
+        ``load_rejection`` rows.
+    traces : dict[str, Trace]
+        Per algorithm.
+    """
     pairs = _variants(realization)
     scs = [section6_scenario(a, 1.0, step_rpm=amplitude, duration_s=duration,
                              load_torque_N_m=Step(t_load, 0.0, load_N_m), **({} if a == "io" else {"realization": r}))
@@ -103,6 +147,26 @@ ROBUST_VARIANTS = (("nominal", {}), ("J x 0.5", {"j_kg_m2": 0.5}), ("J x 2", {"j
 
 def robustness(amplitude: float, duration: float, realization: str, processes: int,
                variants: tuple = ROBUST_VARIANTS) -> list[dict[str, Any]]:
+    """Step responses with the true motor varied and the controller nominal, K = 1.
+
+    Parameters
+    ----------
+    amplitude : float
+        Speed step 0 -> amplitude, r/min.
+    duration : float
+        Simulated time of each run, s.
+    realization : str
+        ESO realization of FO/IFO.
+    processes : int
+        Worker processes of the batch.
+    variants : tuple of (str, dict)
+        (name, ``PMSMParams.scaled`` factors) of each plant variant.
+
+    Returns
+    -------
+    list of dict
+        ``robustness`` rows.
+    """
     pairs = [(a, r, name, f) for a, r in _variants(realization) for name, f in variants]
     scs = [section6_scenario(a, 1.0, step_rpm=amplitude, duration_s=duration,
                              plant_motor=MOTOR_60ST_M00630C.scaled(**f), **({} if a == "io" else {"realization": r}))
@@ -124,6 +188,26 @@ SATURATION_CASES = (("default limits", {}), ("current limit 4.5 A", {"current_li
 
 
 def saturation(amplitude: float, duration: float, realization: str, processes: int) -> tuple[list, dict]:
+    """Large steps under the limits of ``SATURATION_CASES``, K = 1.
+
+    Parameters
+    ----------
+    amplitude : float
+        Speed step 0 -> amplitude, r/min.
+    duration : float
+        Simulated time of each run, s.
+    realization : str
+        ESO realization of FO/IFO.
+    processes : int
+        Worker processes of the batch.
+
+    Returns
+    -------
+    rows : list of dict
+        ``saturation`` rows (with the shares of time at the current and voltage limits).
+    traces : dict[tuple[str, str], Trace]
+        ``(alg, case) -> trace``.
+    """
     pairs = [(a, r, name, ch) for a, r in _variants(realization) for name, ch in SATURATION_CASES]
     scs = []
     for a, r, _, ch in pairs:
@@ -145,6 +229,20 @@ def saturation(amplitude: float, duration: float, realization: str, processes: i
 
 
 def plant_fit(quick: bool) -> tuple[dict[str, Any], Any, Any]:
+    """The speed-loop plant ``N_r / I_q*`` identified from the simulator, against ``eq_45``.
+
+    Parameters
+    ----------
+    quick : bool
+        Short identification (tests).
+
+    Returns
+    -------
+    results : dict[str, Any]
+        ``speed_loop_plant_fit`` of results.json.
+    fit, fit_with_current_loop : PlantFit
+        With the ideal and with the PI current loop.
+    """
     kw = dict(period_s=0.5, settle_s=0.3, lines=16) if quick else {}
     f = identify_speed_loop_plant(**kw)
     f_cl = identify_speed_loop_plant(ideal_current_loop=False, **kw)
@@ -157,6 +255,8 @@ def plant_fit(quick: bool) -> tuple[dict[str, Any], Any, Any]:
 
 
 def current_loop_part() -> dict[str, Any]:
+    """The PI current loop of the default motor: gains, bandwidth (rad/s), gain and phase errors
+    at 42 and 700 rad/s, without and with the computation delay."""
     cfg = CurrentLoopConfig.from_motor(MOTOR_60ST_M00630C)
     out: dict[str, Any] = {"kp_V_per_A": cfg.gains[2], "ki_V_per_A_s": cfg.gains[3],
                            "design_bandwidth_rad_s": cfg.bandwidth_rad_s}
@@ -199,8 +299,18 @@ SAT_COLUMNS = (Column("case", "Case", ""), Column("algorithm", "Algorithm", ""),
 
 
 def compact_robustness(rows: list[dict[str, Any]]) -> str:
-    """Markdown: one row per plant variant, one column per controller, cells
-    "overshoot / 2 % settling / steady-state error (per unit)"."""
+    """``robustness_compact.md``: one row per plant variant, one column per controller.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`robustness` rows.
+
+    Returns
+    -------
+    str
+        Markdown; cells "overshoot / 2 % settling / steady-state error (per unit)".
+    """
     variants = list(dict.fromkeys((r["algorithm"], r["realization"]) for r in rows))
     plants = list(dict.fromkeys(r["plant"] for r in rows))
     head = "| Plant | " + " | ".join(f"{LABEL[a]} ({o})" for a, o in variants) + " |"
@@ -224,6 +334,7 @@ def _write_table(outdir: Path, stem: str, rows: list, cols: tuple) -> str:
 
 
 def main(argv: list[str]) -> int:
+    """``ifoadrc study section6 --out DIR [options]``; returns the exit code (2: bad options)."""
     ap = argparse.ArgumentParser(prog="ifoadrc study section6", description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, type=Path, help="output directory")
     ap.add_argument("--amplitude", type=float, default=1000.0, help="speed step 0 -> AMPLITUDE r/min (default 1000)")
@@ -313,7 +424,7 @@ def _run(args: argparse.Namespace) -> int:
         _progress("figures")
         _figures(outdir, amp, scales, traces_by, load_traces, sat_traces, args.saturation_amplitude, f, f_cl)
     results["wall_time_s"] = time.perf_counter() - t_start
-    (outdir / "results.json").write_text(json.dumps(_clean(results), indent=1))
+    (outdir / "results.json").write_text(json.dumps(json_ready(results), indent=1))
     summary = _summary(results, md_main, md_int, md_fl, md_load, md_rob, md_sat)
     (outdir / "summary.md").write_text(summary)
     print(summary)

@@ -22,17 +22,17 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, render_markdown
 from . import _section5_figures as fig
-from ._section5_config import (ALGORITHMS, LABEL, PAPER, SWEEPS, Section5Config, _progress, controller_config,
-                               plant_params)
+from ._common import LABEL, json_ready, progress_printer
+from ._section5_config import ALGORITHMS, PAPER, SWEEPS, Section5Config, controller_config, plant_params
 from ._section5_parts import (claims, continuous_part, frequency_part, mse_part, plant_gain_tolerance,
                               simulate_step, time_part)
 
 __all__ = ["Section5Config", "run", "main", "simulate_step", "controller_config", "plant_params", "PAPER",
            "SWEEPS", "ALGORITHMS"]
+
+_progress = progress_printer("section5")
 
 # ---------------------------------------------------------------------------------------------
 # output
@@ -50,7 +50,21 @@ def _label_rows(rows):
 
 
 def write_tables(outdir: Path, res: dict[str, Any], details: dict[str, list]) -> str:
-    """Markdown/CSV tables; returns the Markdown printed to stdout."""
+    """Write the Markdown/CSV tables of ``table_1`` and the overshoot fluctuation.
+
+    Parameters
+    ----------
+    outdir : Path
+    res : dict[str, Any]
+        The study's results.
+    details : dict[str, list]
+        Detailed rows per discretization key.
+
+    Returns
+    -------
+    str
+        The Markdown printed to stdout.
+    """
     text = []
     paper_key = "irid"
     for key, rows in details.items():
@@ -81,6 +95,7 @@ def write_tables(outdir: Path, res: dict[str, Any], details: dict[str, list]) ->
 
 
 def summary_markdown(cfg: Section5Config, res: dict[str, Any]) -> str:
+    """``summary.md``: margins, plant-gain tolerance, fair PD, claims and steady states."""
     m, pd = res["margins"], res["fair_pd"]
     lines = ["## Section V study", "",
              "| Loop (broken at u0) | w_c (rad/s) | phase margin (deg) | paper |", "|:---|---:|---:|:---|"]
@@ -130,7 +145,21 @@ def summary_markdown(cfg: Section5Config, res: dict[str, Any]) -> str:
 
 
 def run(cfg: Section5Config, outdir: Path | None, figures: bool = True) -> dict[str, Any]:
-    """The whole study; writes into ``outdir`` when given. Returns results.json's content."""
+    """The whole study.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+    outdir : Path or None
+        Output directory (tables, figures, results.json); None writes nothing.
+    figures : bool
+        Write the PNG figures.
+
+    Returns
+    -------
+    dict[str, Any]
+        results.json's content.
+    """
     t0 = time.time()
     if outdir is not None:
         outdir.mkdir(parents=True, exist_ok=True)
@@ -174,24 +203,15 @@ def run(cfg: Section5Config, outdir: Path | None, figures: bool = True) -> dict[
         tables_md = write_tables(outdir, res, td["details"])
         summary = summary_markdown(cfg, res)
         (outdir / "summary.md").write_text(summary + "\n" + tables_md)
-        (outdir / "results.json").write_text(json.dumps(res, indent=1, default=_json_default))
+        (outdir / "results.json").write_text(json.dumps(json_ready(res, nonfinite_as_none=False), indent=1))
         print(summary)
         print(tables_md)
     _progress(f"done in {time.time() - t0:.1f} s")
     return res
 
 
-def _json_default(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, complex):
-        return [x.real, x.imag]
-    raise TypeError(f"not JSON serializable: {type(x)}")
-
-
 def main(argv: list[str] | None = None) -> int:
+    """``ifoadrc study section5 --out DIR [options]``; returns the exit code."""
     ap = argparse.ArgumentParser(prog="ifoadrc study section5", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path, help="output directory")
     ap.add_argument("--t-end", type=float, default=Section5Config.t_end_s, help="simulated time per run, s")

@@ -8,16 +8,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from .. import analysis as A
-from ._section5_config import ALGORITHMS, LABEL, Section5Config
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from ._common import LABEL, pyplot
+from ._section5_config import ALGORITHMS, Section5Config
 
 
 def _db(x):
@@ -30,8 +22,21 @@ def _deg(x):
 
 def bode(path: Path, w: np.ndarray, curves: Sequence[tuple[str, np.ndarray, dict]], title: str,
          marks: Sequence[tuple[float, str]] = ()) -> None:
-    """Magnitude/phase plot of ``curves`` = [(label, response, plot kwargs)]."""
-    plt = _plt()
+    """Magnitude/phase plot.
+
+    Parameters
+    ----------
+    path : Path
+        PNG file.
+    w : numpy.ndarray
+        Frequencies, rad/s (a curve may give its own as ``w`` in its kwargs).
+    curves : sequence of (str, numpy.ndarray, dict)
+        (label, complex response, plot kwargs).
+    title : str
+    marks : sequence of (float, str)
+        Vertical marks (frequency in rad/s, label).
+    """
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
     for label, h, kw in curves:
         ww = kw.pop("w", w)
@@ -55,8 +60,19 @@ def bode(path: Path, w: np.ndarray, curves: Sequence[tuple[str, np.ndarray, dict
 
 
 def mse_plot(path: Path, w: np.ndarray, curves: Sequence[tuple[str, np.ndarray, dict]], title: str) -> None:
-    """``e_o(w)`` on log-log axes."""
-    plt = _plt()
+    """Model errors ``e_o(w)`` (``eq_43``) on log-log axes.
+
+    Parameters
+    ----------
+    path : Path
+        PNG file.
+    w : numpy.ndarray
+        Frequencies, rad/s.
+    curves : sequence of (str, numpy.ndarray, dict)
+        (label, e_o, plot kwargs).
+    title : str
+    """
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for label, e, kw in curves:
         ax.loglog(w, np.maximum(e, 1e-300), label=label, **kw)
@@ -72,8 +88,21 @@ def mse_plot(path: Path, w: np.ndarray, curves: Sequence[tuple[str, np.ndarray, 
 
 def steps(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray, dict]], title: str,
           reference: float = 1.0, t_max_s: float | None = None) -> None:
-    """Step responses ``[(label, t, y, kwargs)]`` with the 2 % band."""
-    plt = _plt()
+    """Step responses with the 2 % band.
+
+    Parameters
+    ----------
+    path : Path
+        PNG file.
+    curves : sequence of (str, numpy.ndarray, numpy.ndarray, dict)
+        (label, t in s, y, plot kwargs).
+    title : str
+    reference : float
+        Final value of the step.
+    t_max_s : float or None
+        Right end of the time axis, s.
+    """
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for label, t, y, kw in curves:
         ax.plot(t, y, label=label, **kw)
@@ -92,7 +121,18 @@ def steps(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray, dict]]
 
 
 def bode_figures(cfg: Section5Config, outdir: Path, fair: dict[str, float], margins: dict[str, Any]) -> None:
-    """``figure_4_1`` (P_ifo, P_fo, 1/s^1.5; continuous and IRID) and ``figure_1`` (open loops)."""
+    """``figure_4_1`` (P_ifo ``eq_57_``, P_fo ``eq_60``, 1/s^1.5; continuous and discretized) and
+    ``figure_1`` (open loops broken at u0).
+
+    Parameters
+    ----------
+    cfg : Section5Config
+    outdir : Path
+    fair : dict[str, float]
+        The exact fair PD (``kip``, ``kid``).
+    margins : dict[str, Any]
+        Continuous margins per algorithm (marks the IFO crossover).
+    """
     w = np.geomspace(1e0, 1e5, 800)
     wd = w[w < 0.95 * math.pi / cfg.ts_s]
     order = 2 * cfg.gamma
@@ -119,7 +159,15 @@ def bode_figures(cfg: Section5Config, outdir: Path, fair: dict[str, float], marg
 
 def step_figures(cfg: Section5Config, outdir: Path, runs: dict[tuple, tuple[np.ndarray, np.ndarray]]) -> None:
     """``figure_4_2`` (the three algorithms, K = 1) and ``figure_5_1/6_1/7_1`` (gain variations);
-    solid: IRID (the paper's configuration), dashed: Oustaloup."""
+    solid: IRID (the paper's configuration), dashed: Oustaloup, dotted: exact continuous.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+    outdir : Path
+    runs : dict[tuple, tuple[numpy.ndarray, numpy.ndarray]]
+        ``(discretization key, alg, K) -> (t, y)``.
+    """
     styles = {m: s for m, s in zip(cfg.methods, ("-", "--", ":"))}
     colors = {"io": "C0", "fo": "C1", "ifo": "C2"}
     tmax = min(cfg.t_end_s, 0.6)

@@ -1,4 +1,4 @@
-"""``ifoadrc accuracy``: accuracy table of the s^r discretizations (issue 2, item 6).
+"""``ifoadrc accuracy``: accuracy table of the s^r discretizations.
 
 For every method/order and r it reports the largest |magnitude error| (dB) and |phase error|
 (deg) of the discrete response H(e^{j w ts}) against (j w)^r over fixed bands, on a log-spaced
@@ -35,7 +35,21 @@ VARIANTS = (
 
 @dataclass(frozen=True)
 class Target:
-    """Accuracy target: variant ``label`` within ``mag_db`` and ``phase_deg`` over [lo, hi] rad/s."""
+    """Accuracy target: variant ``label`` within ``mag_db`` and ``phase_deg`` over [lo, hi] rad/s.
+
+    Parameters
+    ----------
+    label : str
+        Variant label (``"irid N=7"``).
+    method : str
+        Discretization method of ``fractional.discretize``.
+    kwargs : tuple of (str, int)
+        Its keyword arguments (``(("order", 7),)``).
+    lo_rad_s, hi_rad_s : float
+        Band, rad/s.
+    mag_db, phase_deg : float
+        Largest allowed |magnitude error| (dB) and |phase error| (deg).
+    """
 
     label: str
     method: str
@@ -54,7 +68,24 @@ TARGETS = (
 
 def band_errors(f: FractionalFilter, lo_rad_s: float, hi_rad_s: float,
                 points_per_decade: int = 200) -> tuple[float, float]:
-    """Largest |20 log10|H/(jw)^r|| (dB) and |angle(H/(jw)^r)| (deg) on a log grid lo..hi."""
+    """Largest errors of a discretized s^r against ``(j w)^r`` over a band.
+
+    Parameters
+    ----------
+    f : FractionalFilter
+        The discrete operator ``H(e^{j w ts})``.
+    lo_rad_s, hi_rad_s : float
+        Band edges, rad/s (both on the grid).
+    points_per_decade : int
+        Density of the log-spaced grid.
+
+    Returns
+    -------
+    mag_db : float
+        Largest ``|20 log10 |H / (jw)^r||``, dB.
+    phase_deg : float
+        Largest ``|angle(H / (jw)^r)|``, deg.
+    """
     n = max(2, int(math.ceil(points_per_decade * math.log10(hi_rad_s / lo_rad_s))) + 1)
     w = np.logspace(math.log10(lo_rad_s), math.log10(hi_rad_s), n)
     e = f.freqresp(w) / (1j * w) ** f.r
@@ -62,7 +93,20 @@ def band_errors(f: FractionalFilter, lo_rad_s: float, hi_rad_s: float,
 
 
 def accuracy_table(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> list[dict]:
-    """Rows {label, r, errors: [(dB, deg) per band in BANDS]} for every variant and r."""
+    """Errors of every variant in ``VARIANTS`` for every r in ``R_VALUES``.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sampling period, s.
+    points_per_decade : int
+        Grid density of :func:`band_errors`.
+
+    Returns
+    -------
+    list of dict
+        ``{"label", "r", "errors": [(dB, deg) per band of BANDS]}``.
+    """
     rows = []
     for label, method, kw in VARIANTS:
         for r in R_VALUES:
@@ -73,7 +117,20 @@ def accuracy_table(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> l
 
 
 def target_results(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> list[dict]:
-    """Measured worst case over R_VALUES for each target: {target, mag_db, phase_deg, worst_r, met}."""
+    """Worst case over ``R_VALUES`` of each target in ``TARGETS``.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sampling period, s.
+    points_per_decade : int
+        Grid density of :func:`band_errors`.
+
+    Returns
+    -------
+    list of dict
+        ``{"target", "mag_db", "phase_deg", "met"}``.
+    """
     out = []
     for t in TARGETS:
         errs = [(band_errors(discretize(r, ts_s, t.method, **dict(t.kwargs)), t.lo_rad_s, t.hi_rad_s,
@@ -86,7 +143,19 @@ def target_results(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> l
 
 
 def render(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> str:
-    """The Markdown table and target check lines."""
+    """The Markdown table and the target check lines printed by ``ifoadrc accuracy``.
+
+    Parameters
+    ----------
+    ts_s : float
+        Sampling period, s.
+    points_per_decade : int
+        Grid density of :func:`band_errors`.
+
+    Returns
+    -------
+    str
+    """
     fs = 1.0 / ts_s
     wb, wh = default_oustaloup_band(ts_s)
     head = "| method | r | " + " | ".join(f"{lo:g}-{hi:g} rad/s: dB / deg" for lo, hi in BANDS) + " |"
@@ -114,6 +183,7 @@ def render(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``ifoadrc accuracy [--out FILE] [--fs-hz HZ] [--points-per-decade N]``; returns the exit code."""
     parser = argparse.ArgumentParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
     parser.add_argument("--out", metavar="FILE", help="also write the Markdown to FILE")
     parser.add_argument("--fs-hz", type=float, default=FS_HZ, help="sampling frequency (default 8000)")

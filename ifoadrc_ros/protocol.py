@@ -39,6 +39,8 @@ from typing import Any, Mapping
 
 import yaml
 
+from ifoadrc_core.motors import MOTOR_60ST_M00630C
+
 __all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "load_protocol",
            "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS"]
 
@@ -50,8 +52,7 @@ DEFAULT_GAINS: dict[str, dict[str, dict[str, float]]] = {
     "lti": {"io": {"kp": 1559.83, "kd_s": 0.0199}, "fo": {"kp": 356.0}, "ifo": {"kp": 356.0}},
 }
 _DEFAULT_RATE = {"pmsm": 16000.0, "lti": 8000.0}
-_UNITS = {"pmsm": ("r/min", "N*m"), "lti": ("units of y", "units of the disturbance")}
-_RATED_RPM = 3000.0
+_REFERENCE_UNIT = {"pmsm": "r/min", "lti": "units of y"}
 _FIELDS = ("name", "description", "plant", "rate_hz", "duration_s", "algorithms", "gain_scales", "gains",
            "reference", "load", "controller", "plant_params")
 _RESERVED = ("algorithm", "gain_scale", "io.kp", "io.kd", "fo.kp", "ifo.kp", "plant", "rate_hz")
@@ -65,7 +66,15 @@ class ProtocolError(ValueError):
 
 @dataclass(frozen=True)
 class TimedValue:
-    """``value`` from ``t_s`` on."""
+    """One step of a profile: ``value`` from ``t_s`` on.
+
+    Parameters
+    ----------
+    t_s : float
+        Simulation time of the step, s.
+    value : float
+        Value from ``t_s`` on (r/min or N*m for pmsm; units of y or of the disturbance for lti).
+    """
 
     t_s: float
     value: float
@@ -73,20 +82,31 @@ class TimedValue:
 
 @dataclass(frozen=True)
 class ProfileSpec:
-    """Piecewise-constant profile: ``initial`` before the first step, then each step's value."""
+    """Piecewise-constant profile: ``initial`` before the first step, then each step's value.
+
+    Parameters
+    ----------
+    initial : float
+        Value before the first step.
+    steps : tuple of TimedValue
+        Steps in strictly increasing time.
+    """
 
     initial: float = 0.0
     steps: tuple[TimedValue, ...] = ()
 
     @property
     def times_s(self) -> list[float]:
+        """Step times, s."""
         return [s.t_s for s in self.steps]
 
     @property
     def values(self) -> list[float]:
+        """Step values, in the order of ``times_s``."""
         return [s.value for s in self.steps]
 
     def __call__(self, t_s: float) -> float:
+        """The value in force at time ``t_s`` (s): the last step with ``t_s >= step.t_s``."""
         value = self.initial
         for s in self.steps:
             if t_s >= s.t_s:
@@ -96,7 +116,19 @@ class ProfileSpec:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a protocol: the live settings to apply at t = 0 and its name."""
+    """One run of a protocol: the live settings to apply at t = 0 and its name.
+
+    Parameters
+    ----------
+    index : int
+        Position of the run in :meth:`Protocol.runs` (0-based).
+    algorithm : str
+        ``"io"``, ``"fo"`` or ``"ifo"``.
+    gain_scale : float
+        Gain scale K (multiplies ``<algorithm>.kp`` in the controller node).
+    gains : Mapping[str, float]
+        Base gains of the algorithm: ``kp`` and, for IO, ``kd_s`` (s).
+    """
 
     index: int
     algorithm: str
@@ -105,10 +137,17 @@ class RunSpec:
 
     @property
     def name(self) -> str:
+        """Run name ``NN_<algorithm>_K<K>``, NN counting from 01."""
         return f"{self.index + 1:02d}_{self.algorithm}_K{self.gain_scale:g}"
 
     def live_parameters(self) -> dict[str, Any]:
-        """Controller parameters set through the parameter services at t = 0."""
+        """Controller parameters set through the parameter services at t = 0.
+
+        Returns
+        -------
+        dict[str, Any]
+            ``algorithm``, ``gain_scale``, ``<algorithm>.kp`` and, for IO, ``io.kd`` (s).
+        """
         out: dict[str, Any] = {"algorithm": self.algorithm, "gain_scale": float(self.gain_scale),
                                f"{self.algorithm}.kp": float(self.gains["kp"])}
         if self.algorithm == "io":
@@ -118,7 +157,31 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class Protocol:
-    """A validated protocol (see the module docstring); ``source`` is the file it came from."""
+    """A validated protocol (the fields of the file, see the module docstring).
+
+    Parameters
+    ----------
+    name, description : str
+        Name (default: the file's stem) and free text.
+    plant : str
+        ``"pmsm"`` (the Section VI servo) or ``"lti"`` (the Section V plant ``b/(s (s + a_o))``).
+    rate_hz : float
+        Plant rate, Hz.
+    duration_s : float
+        Simulated time of each run, s.
+    algorithms : tuple of str
+        Algorithms to run, each once.
+    gain_scales : tuple of float
+        Gain scales K, each once.
+    gains : Mapping[str, Mapping[str, float]]
+        Base gains per algorithm (``kp``; ``kd_s`` in s for IO), the paper's unless given.
+    reference, load : ProfileSpec
+        Reference (r/min or units of y) and load (N*m or the plant disturbance) profiles.
+    controller, plant_params : Mapping[str, Any]
+        Further ROS parameters of the controller and plant nodes (dotted names).
+    source : str
+        The file the protocol came from.
+    """
 
     name: str
     plant: str
@@ -136,23 +199,26 @@ class Protocol:
 
     @property
     def reference_unit(self) -> str:
-        return _UNITS[self.plant][0]
-
-    @property
-    def load_unit(self) -> str:
-        return _UNITS[self.plant][1]
+        """Unit of the reference values: ``"r/min"`` (pmsm) or ``"units of y"`` (lti)."""
+        return _REFERENCE_UNIT[self.plant]
 
     @property
     def ticks(self) -> int:
-        """Plant steps of one run."""
+        """Plant steps of one run: ``round(duration_s * rate_hz)``."""
         return int(round(self.duration_s * self.rate_hz))
 
     def runs(self) -> list[RunSpec]:
-        """Every algorithm x every gain scale, in file order (algorithm-major)."""
+        """Every algorithm x every gain scale, in file order (algorithm-major).
+
+        Returns
+        -------
+        list of RunSpec
+        """
         pairs = [(a, k) for a in self.algorithms for k in self.gain_scales]
         return [RunSpec(i, a, k, dict(self.gains[a])) for i, (a, k) in enumerate(pairs)]
 
     def as_dict(self) -> dict[str, Any]:
+        """The protocol as plain data (the file's fields and ``source``), for results.json."""
         prof = lambda p: {"initial": p.initial, "steps": [{"t_s": s.t_s, "value": s.value} for s in p.steps]}
         return {"name": self.name, "description": self.description, "plant": self.plant, "rate_hz": self.rate_hz,
                 "duration_s": self.duration_s, "algorithms": list(self.algorithms),
@@ -232,7 +298,24 @@ def _profile(c: _Checker, path: str, raw: Any, duration_s: float, *, first_at_ze
 
 
 def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
-    """Validate a loaded YAML document (see the module docstring)."""
+    """Validate a loaded YAML document (see the module docstring).
+
+    Parameters
+    ----------
+    doc : Any
+        The document as loaded by ``yaml.safe_load``.
+    source : str
+        Name of its file, for the error messages.
+
+    Returns
+    -------
+    Protocol
+
+    Raises
+    ------
+    ProtocolError
+        One line naming the file, the field, the value and the allowed range.
+    """
     c = _Checker(source)
     d = c.mapping("", doc, _FIELDS)
     if not d:
@@ -285,7 +368,7 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
             raise ProtocolError(f"{source}: plant_params.{name} is not allowed here: the experiment sets it "
                                 "(load from load, plant, rate_hz and duration_s from the top level)")
     over = bool(controller.get("allow_over_rated_speed", False))
-    limit = 1e9 if (plant != "pmsm" or over) else _RATED_RPM
+    limit = 1e9 if (plant != "pmsm" or over) else MOTOR_60ST_M00630C.rated_speed_rpm
     reference = _profile(c, "reference", d["reference"], duration, first_at_zero=True, limit=limit)
     if not reference.steps:
         raise ProtocolError(f"{source}: reference.steps=[] is not allowed: at least one step is needed to score "
@@ -303,7 +386,22 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
 
 
 def load_protocol(path: Path | str) -> Protocol:
-    """Read and validate a protocol file (``ProtocolError``: one line naming the file)."""
+    """Read and validate a protocol file.
+
+    Parameters
+    ----------
+    path : Path or str
+        The YAML file.
+
+    Returns
+    -------
+    Protocol
+
+    Raises
+    ------
+    ProtocolError
+        Missing, unreadable, empty or invalid file: one line naming the file.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

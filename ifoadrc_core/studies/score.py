@@ -19,18 +19,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
-
+from ..bags import BagError
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, render_csv, render_markdown
+from ..scoring import Scores, ScoringError, run_from_bag, score_run
+from ._common import LABEL, json_ready, pyplot
 
-__all__ = ["main", "write_outputs", "markdown_tables", "score_bags", "TABLE_COLUMNS", "LABEL"]
-
-LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
+__all__ = ["main", "write_outputs", "markdown_tables", "score_bags", "results_dict", "annotate_rows",
+           "plot_groups", "TABLE_COLUMNS"]
 
 #: The printed table: the paper's table_1/table_2 columns, then IAE and ITAE.
 TABLE_COLUMNS: tuple[Column, ...] = STEP_COLUMNS + (Column("iae", "IAE (s)", ".4g"), Column("itae", "ITAE (s^2)", ".4g"))
@@ -60,7 +59,18 @@ def _fl_rows(fluct: dict[str, float]) -> list[dict[str, Any]]:
 
 
 def markdown_tables(scores, title: str = "") -> str:
-    """The step-response table and the overshoot-fluctuation table as Markdown."""
+    """The step-response table and the overshoot-fluctuation table as Markdown.
+
+    Parameters
+    ----------
+    scores : Scores
+    title : str
+        Heading (``### title``) above the tables; none when empty.
+
+    Returns
+    -------
+    str
+    """
     rows = scores.rows()
     parts = []
     if title:
@@ -75,23 +85,21 @@ def markdown_tables(scores, title: str = "") -> str:
     return "\n".join(parts)
 
 
-def _clean(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    return x
+def annotate_rows(rows: list[dict[str, Any]], annotate: dict[str, dict] | None) -> list[dict[str, Any]]:
+    """Merge ``annotate[row["source"]]`` into each row (in place).
 
+    Parameters
+    ----------
+    rows : list of dict
+        Table rows with a ``source``.
+    annotate : dict[str, dict] or None
+        Extra fields per source.
 
-def _annotated(rows: list[dict[str, Any]], annotate: dict[str, dict] | None) -> list[dict[str, Any]]:
+    Returns
+    -------
+    list of dict
+        ``rows``.
+    """
     if annotate:
         for r in rows:
             r.update(annotate.get(r.get("source"), {}))
@@ -99,11 +107,23 @@ def _annotated(rows: list[dict[str, Any]], annotate: dict[str, dict] | None) -> 
 
 
 def results_dict(scores, annotate: dict[str, dict] | None = None) -> dict[str, Any]:
-    """``results.json`` content of a :class:`~ifoadrc_core.scoring.Scores` (``annotate``: extra
-    fields per source, merged into its rows)."""
-    return {"table": _annotated(scores.rows(), annotate), "overshoot_fluctuation": scores.fluctuation(),
+    """``results.json`` content of a :class:`~ifoadrc_core.scoring.Scores`.
+
+    Parameters
+    ----------
+    scores : Scores
+    annotate : dict[str, dict] or None
+        Extra fields per source, merged into its rows.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``table``, ``overshoot_fluctuation``, ``overshoot_fluctuation_groups``, ``segments``,
+        ``sources``.
+    """
+    return {"table": annotate_rows(scores.rows(), annotate), "overshoot_fluctuation": scores.fluctuation(),
             "overshoot_fluctuation_groups": [g.as_dict() for g in scores.groups()],
-            "segments": _annotated([s.row() for s in scores.segments], annotate),
+            "segments": annotate_rows([s.row() for s in scores.segments], annotate),
             "sources": [{"source": r.source, "samples": len(r), "unit": r.unit, "output": r.output_name,
                          "problems": list(r.problems)} for r in scores.runs]}
 
@@ -114,10 +134,22 @@ def _slug(text: str) -> str:
 
 def plot_groups(outdir: Path, scores, prefix: str = "step") -> list[Path]:
     """One PNG per gain group: its step responses over the time since the step, the final
-    reference and its ±2 % band."""
-    from ._section5_figures import _plt
+    reference and its ±2 % band.
 
-    plt = _plt()
+    Parameters
+    ----------
+    outdir : Path
+        Existing output directory.
+    scores : Scores
+    prefix : str
+        File names ``<prefix>_<n>_<algorithm>.png``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    plt = pyplot()
     runs = {r.source: r for r in scores.runs}
     paths = []
     for n, g in enumerate(scores.groups(), start=1):
@@ -151,18 +183,34 @@ def plot_groups(outdir: Path, scores, prefix: str = "step") -> list[Path]:
 
 def write_outputs(outdir: Path, scores, *, figures: bool = True, stem: str = "", extra: dict | None = None,
                   annotate: dict[str, dict] | None = None) -> dict:
-    """Write the tables, ``results.json`` (merged with ``extra``) and figures; returns the results.
-    ``annotate``: extra row fields per source (e.g. the experiment's run name).
+    """Write the tables, ``results.json`` (merged with ``extra``) and figures.
 
-    stem : prefix of the file names (``""``: ``table.md``, ``results.json``, ...; ``"in_process"``:
-    ``in_process_table.md``, ..., ``in_process_results.json``).
+    Parameters
+    ----------
+    outdir : Path
+        Output directory (created).
+    scores : Scores
+    figures : bool
+        Also write the step-response PNGs.
+    stem : str
+        Prefix of the file names (``""``: ``table.md``, ``results.json``, ...;
+        ``"in_process"``: ``in_process_table.md``, ..., ``in_process_results.json``).
+    extra : dict or None
+        Merged into results.json.
+    annotate : dict[str, dict] or None
+        Extra row fields per source (e.g. the experiment's run name).
+
+    Returns
+    -------
+    dict
+        The results.json content.
     """
     outdir.mkdir(parents=True, exist_ok=True)
     pre = f"{stem}_" if stem else ""
-    rows = _annotated(scores.rows(), annotate)
+    rows = annotate_rows(scores.rows(), annotate)
     (outdir / f"{pre}table.md").write_text(render_markdown(_display(rows), TABLE_COLUMNS))
     (outdir / f"{pre}table.csv").write_text(render_csv(rows, _csv_columns(rows, TABLE_COLUMNS)))
-    seg_rows = _annotated([s.row() for s in scores.segments], annotate)
+    seg_rows = annotate_rows([s.row() for s in scores.segments], annotate)
     seg_cols = _csv_columns(seg_rows, (Column("algorithm", "algorithm", ""), Column("gain_scale", "K")))
     (outdir / f"{pre}segments.csv").write_text(render_csv(seg_rows, seg_cols))
     fl = _fl_rows(scores.fluctuation())
@@ -172,17 +220,30 @@ def write_outputs(outdir: Path, scores, *, figures: bool = True, stem: str = "",
     if figures and scores.scored:
         res["figures"] = [p.name for p in plot_groups(outdir, scores, prefix=f"{pre}step")]
     res.update(extra or {})
-    res = _clean(res)
+    res = json_ready(res)
     (outdir / f"{pre}results.json").write_text(json.dumps(res, indent=1))
     return res
 
 
 def score_bags(paths: Sequence[str], namespace: str | None = None, report=print):
-    """Score every bag; returns ``(scores, failures)`` with one-line failure messages (also
-    passed to ``report``), the bags read in part included."""
-    from ..bags import BagError
-    from ..scoring import Scores, ScoringError, run_from_bag, score_run
+    """Score every bag.
 
+    Parameters
+    ----------
+    paths : sequence of str
+        Bag directories or ``.mcap`` files.
+    namespace : str or None
+        Namespace of the stack's topics; default: the one in each bag.
+    report : callable
+        Called with each one-line failure message as it happens.
+
+    Returns
+    -------
+    scores : Scores
+        Every bag that could be read, the bags read in part included.
+    failures : list of str
+        One line per problem.
+    """
     scores, failures = Scores(), []
     for path in paths:
         try:
@@ -209,6 +270,7 @@ def score_bags(paths: Sequence[str], namespace: str | None = None, report=print)
 
 
 def main(argv: list[str]) -> int:
+    """``ifoadrc score BAG... [--out DIR]``; returns 1 when a bag failed or was read in part."""
     ap = argparse.ArgumentParser(prog="ifoadrc score", description=__doc__.splitlines()[0])
     ap.add_argument("bags", nargs="+", metavar="BAG", help="bag directories (or .mcap files)")
     ap.add_argument("--out", type=Path, default=None, help="write tables, results.json and figures to DIR")

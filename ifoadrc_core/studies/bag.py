@@ -12,8 +12,7 @@ import argparse
 import sys
 from datetime import datetime, timezone
 
-from ifoadrc_core.bags import BagError, open_bag, repair_bag
-from ifoadrc_core.bags._metadata import ROOT_KEY
+from ifoadrc_core.bags import ROOT_KEY, BagError, open_bag, repair_bag
 
 
 def _info(path: str, tolerant: bool) -> int:
@@ -55,6 +54,7 @@ def _check(path: str) -> int:
 
 
 def main(argv: list[str]) -> int:
+    """``ifoadrc bag info|check|repair BAG``; returns the exit code (1: a problem, one line)."""
     parser = argparse.ArgumentParser(prog="ifoadrc bag", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="verb", required=True)
     p_info = sub.add_parser("info", help="topics, counts, time range, problems")

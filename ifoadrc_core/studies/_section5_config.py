@@ -1,16 +1,16 @@
 """Configuration and constants of the Section V study (``ifoadrc study section5``)."""
 from __future__ import annotations
 
-import math
-import sys
-import time
 from dataclasses import dataclass
 from typing import Any
 
 from .. import analysis as A
+from ..controllers import ADRCConfig, pd_gains
+from ..observers import ESOConfig
+from ..plants import LTIPlantParams
+from ._common import finite
 
 ALGORITHMS = ("io", "fo", "ifo")
-LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
 #: Numbers printed in the paper (Section V).
 PAPER = {"omega_c_rad_s": 42.0, "phase_margin_deg": 39.9, "kip": 1559.83, "kid_s": 0.0199}
 #: Swept values of the MSE figures (the paper's are in the images only).
@@ -23,7 +23,37 @@ SWEEPS = {
 
 @dataclass(frozen=True)
 class Section5Config:
-    """The study's parameters (defaults: the paper's Section V)."""
+    """The study's parameters (defaults: the paper's Section V).
+
+    Parameters
+    ----------
+    a_o, b : float
+        Plant ``G = b / (s (s + a_o))``: a_o in 1/s, b in 1/s^2 per unit of u.
+    b0 : float
+        The controllers' estimate of b.
+    omega_o_rad_s : float
+        Observer bandwidth w_o, rad/s.
+    gamma : float
+        Fractional order of the FO/IFO-ESO.
+    fs_hz : float
+        Sampling rate, Hz.
+    method, order : str, int
+        Discretization of s^r of the paper's configuration (IRID, order 7).
+    kfp : float
+        FO/IFO proportional gain K_fp.
+    kip, kid_s : float
+        IO fair PD ``C_pd = K_ip (1 + K_id s)``; K_id in s.
+    gain_scales : tuple of float
+        Gain scales K applied to K_fp and K_ip.
+    reference : float
+        Step amplitude.
+    t_end_s : float
+        Simulated time per run, s.
+    methods, realizations : tuple of str
+        Discretizations and ESO realizations of the time-domain runs.
+    continuous : bool
+        Also compute the exact continuous step responses (Laplace inversion).
+    """
 
     a_o: float = 26.08
     b: float = 383.635
@@ -45,11 +75,26 @@ class Section5Config:
 
     @property
     def ts_s(self) -> float:
+        """Sampling period, s."""
         return 1.0 / self.fs_hz
 
     def loop(self, alg: str, gain_scale: float = 1.0, *, kip: float | None = None,
              kid_s: float | None = None) -> A.ADRCLoop:
-        """The continuous loop of ``alg`` with K applied to K_fp / K_ip."""
+        """The continuous loop of ``alg`` with K applied to K_fp / K_ip.
+
+        Parameters
+        ----------
+        alg : str
+            ``"io"``, ``"fo"`` or ``"ifo"``.
+        gain_scale : float
+            K.
+        kip, kid_s : float or None
+            IO only: PD gains instead of the configured ones (K_id in s).
+
+        Returns
+        -------
+        analysis.ADRCLoop
+        """
         if alg == "io":
             kp = gain_scale * (self.kip if kip is None else kip)
             kd = kp * (self.kid_s if kid_s is None else kid_s)
@@ -58,17 +103,9 @@ class Section5Config:
                           kp=gain_scale * self.kfp)
 
 
-def _progress(msg: str) -> None:
-    print(f"[section5 {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
-
-
-def _finite(x: float) -> float | None:
-    return None if (x is None or not math.isfinite(x)) else float(x)
-
-
 def _margins_dict(m: A.Margins) -> dict[str, Any]:
-    return {"omega_c_rad_s": _finite(m.omega_c_rad_s), "phase_margin_deg": _finite(m.phase_margin_deg),
-            "gain_margin": _finite(m.gain_margin), "omega_pc_rad_s": _finite(m.omega_pc_rad_s)}
+    return {"omega_c_rad_s": finite(m.omega_c_rad_s), "phase_margin_deg": finite(m.phase_margin_deg),
+            "gain_margin": finite(m.gain_margin), "omega_pc_rad_s": finite(m.omega_pc_rad_s)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -76,10 +113,24 @@ def _margins_dict(m: A.Margins) -> dict[str, Any]:
 
 
 def controller_config(cfg: Section5Config, alg: str, gain_scale: float, method: str, realization: str):
-    """``ADRCConfig`` of ``alg`` with K applied to K_fp / K_ip."""
-    from ..controllers import ADRCConfig, pd_gains
-    from ..observers import ESOConfig
+    """The implemented controller of ``alg`` with K applied to K_fp / K_ip.
 
+    Parameters
+    ----------
+    cfg : Section5Config
+    alg : str
+        ``"io"``, ``"fo"`` or ``"ifo"``.
+    gain_scale : float
+        K.
+    method : str
+        Discretization of s^r (FO/IFO).
+    realization : str
+        ESO realization of FO/IFO (``"faithful"`` or ``"integral"``); IO is always faithful.
+
+    Returns
+    -------
+    controllers.ADRCConfig
+    """
     eso = ESOConfig(kind=alg, b0=cfg.b0, ts_s=cfg.ts_s, omega_o_rad_s=cfg.omega_o_rad_s,
                     gamma=None if alg == "io" else cfg.gamma, plant_order=2, method=method, order=cfg.order,
                     realization="faithful" if alg == "io" else realization)
@@ -91,8 +142,7 @@ def controller_config(cfg: Section5Config, alg: str, gain_scale: float, method: 
 
 
 def plant_params(cfg: Section5Config):
-    from ..plants import LTIPlantParams
-
+    """The ZOH-discretized plant ``b / (s (s + a_o))`` at the study's rate (``LTIPlantParams``)."""
     return LTIPlantParams(a=(0.0, cfg.a_o), b=cfg.b, ts_s=cfg.ts_s)
 
 

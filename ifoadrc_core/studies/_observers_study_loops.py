@@ -1,7 +1,7 @@
 """Loop computations of ``ifoadrc study observers``: integral action, Y/U0 against the closed
 forms, robustness of stability to the plant gain b/b0, high-frequency controller gain.
 
-Every loop is the Section V loop of :mod:`ifoadrc_core.reports.section5` (same
+Every loop is the Section V loop of :mod:`ifoadrc_core.studies.section5` (same
 ``Section5Config``, ``controller_config``, ``simulate_step``); the numerics are the library's:
 ``ADRCController.linear_realization()``, ``analysis.feedback_compose`` / ``discrete_loop_stability``
 / ``discrete_steady_state`` / ``discrete_margins`` / ``loop_margins`` / ``solve_loop`` and the
@@ -18,27 +18,51 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import analysis as A
+from ..controllers import ADRCController
+from ._common import finite
 from .section5 import Section5Config, controller_config, simulate_step
 
-LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
 METHODS = ("irid", "oustaloup")
 
 
 @dataclass(frozen=True)
 class ObserversStudyConfig:
-    """Parameters of the study (defaults: the paper's Section V loop and eso's report).
+    """Parameters of the study (defaults: the paper's Section V loop).
 
-    base: the Section V loop (a_o, b = b0, w_o, gamma, 8 kHz, order 7, K_fp, C_pd).
-    methods, realizations: discretizations of s^r and ESO realizations of the integral-action table.
-    t_end_s: simulated time of the unit step whose last sample is reported (s).
-    yu0_w_rad_s: frequencies of the Y/U0 table; b_ratios: the b/b0 of the spectral-radius table.
-    limit_rtol: relative width of the bracket of each b/b0 stability limit; limit_scan,
-        limit_bounds: outward scan factor and range before bisection; hf_w_rad_s: frequencies
-        of the |u/y| table.
-    eso_cases: (m, n, gamma) checked against Theorem th_IFO-ESO; counterexample: the case swept
-        over eso_sweep_omega_rad_s.
-    switch_time_s, window_samples: reconfiguration instant and the number of sample-to-sample
-        changes of u measured from it.
+    Parameters
+    ----------
+    base : Section5Config
+        The Section V loop (a_o, b = b0, w_o, gamma, 8 kHz, order 7, K_fp, C_pd).
+    methods, realizations : tuple of str
+        Discretizations of s^r and ESO realizations of the integral-action table.
+    t_end_s : float
+        Simulated time of the unit step whose last sample is reported, s.
+    yu0_w_rad_s : tuple of float
+        Frequencies of the Y/U0 table, rad/s.
+    b_ratios : tuple of float
+        The b/b0 of the spectral-radius table.
+    limit_rtol : float
+        Relative width of the bracket of each b/b0 stability limit.
+    limit_scan : float
+        Outward scan factor before bisection.
+    limit_bounds : tuple of float
+        Range of b/b0 scanned.
+    hf_w_rad_s : tuple of float
+        Frequencies of the |u/y| table, rad/s.
+    eso_cases : tuple of (int, int, float)
+        (m, n, gamma) checked against Theorem ``th_IFO-ESO``.
+    counterexample : tuple of (int, int, float)
+        The case swept over ``eso_sweep_omega_rad_s`` (rad/s).
+    eso_sweep_omega_rad_s : tuple of float
+    switch_time_s : float
+        Reconfiguration instant, s.
+    window_samples : int
+        Number of sample-to-sample changes of u measured from it.
+
+    Raises
+    ------
+    ValueError
+        A value out of range (one line naming it).
     """
 
     base: Section5Config = field(default_factory=Section5Config)
@@ -85,8 +109,6 @@ def method_label(alg: str, method: str, order: int) -> str:
 
 def _lin(base: Section5Config, alg: str, method: str, realization: str = "faithful", *,
          gain_scale: float = 1.0, feedforward: bool = False):
-    from ..controllers import ADRCController
-
     ctrl = ADRCController(controller_config(base, alg, gain_scale, method, realization))
     return ctrl.linear_realization(feedforward=feedforward)
 
@@ -100,10 +122,6 @@ def _plant(base: Section5Config, ratio: float = 1.0):
     """ZOH plant with ``b = ratio b0``: the ZOH input matrix is linear in b, so the nominal one is scaled."""
     Ap, Bp, Cp, Dp = _nominal_plant(base.a_o, base.b0, base.ts_s)
     return Ap.copy(), Bp * ratio, Cp.copy(), Dp.copy()
-
-
-def _fin(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -264,8 +282,8 @@ def plant_gain_robustness(cfg: ObserversStudyConfig) -> dict[str, Any]:
                        "lower": stability_limit(disc, False, bound=lo_b, **kw)})
         limits.append({"algorithm": alg, "model": f"discrete, {method_label(alg, method, base.order)}",
                        "method": "gain margin at u (discrete_margins)",
-                       "upper": {"estimate": _fin(md.gain_margin_upper)},
-                       "lower": {"estimate": _fin(md.gain_margin_lower)}})
+                       "upper": {"estimate": finite(md.gain_margin_upper)},
+                       "lower": {"estimate": finite(md.gain_margin_lower)}})
     for alg in ("io", "fo", "ifo"):
         if alg == "ifo":
             loop = base.loop("ifo")
@@ -280,8 +298,8 @@ def plant_gain_robustness(cfg: ObserversStudyConfig) -> dict[str, Any]:
         m = A.loop_margins(base.loop(alg), at="u")
         limits.append({"algorithm": alg, "model": "continuous" + ("" if alg == "io" else ", exact s^gamma"),
                        "method": "gain margin at u (loop_margins)",
-                       "upper": {"estimate": _fin(m.gain_margin_upper)},
-                       "lower": {"estimate": _fin(m.gain_margin_lower)}})
+                       "upper": {"estimate": finite(m.gain_margin_upper)},
+                       "lower": {"estimate": finite(m.gain_margin_lower)}})
     return {"b_ratios": list(cfg.b_ratios), "spectral_radius": rows, "limits": limits,
             "bounds": list(cfg.limit_bounds), "rtol": cfg.limit_rtol}
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -29,16 +28,16 @@ from typing import Any
 
 from . import _observers_study_checks as checks
 from . import _observers_study_loops as loops
-from ._observers_study_loops import LABEL, ObserversStudyConfig
+from ._common import LABEL, progress_printer
+from ._observers_study_loops import ObserversStudyConfig, closed_loop_characteristic_b
 
-__all__ = ["ObserversStudyConfig", "run", "main", "render_tables", "TABLES"]
+__all__ = ["ObserversStudyConfig", "run", "main", "render_tables", "TABLES", "closed_loop_characteristic_b"]
 
 TABLES = ("integral_action", "y_over_u0", "plant_gain_spectral_radius", "plant_gain_limits", "theorem_eso",
           "theorem_eso_sweep", "reconfiguration", "high_frequency_gain")
 
 
-def _progress(msg: str) -> None:
-    print(f"[observers {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+_progress = progress_printer("observers")
 
 
 def _g(x: float | None, fmt: str = ".4g") -> str:
@@ -150,7 +149,19 @@ def _hf_table(res: dict[str, Any]) -> str:
 
 
 def render_tables(cfg: ObserversStudyConfig, res: dict[str, Any]) -> dict[str, str]:
-    """Markdown of every table, keyed by ``TABLES``."""
+    """Markdown of every table.
+
+    Parameters
+    ----------
+    cfg : ObserversStudyConfig
+    res : dict[str, Any]
+        The study's results (results.json's content).
+
+    Returns
+    -------
+    dict[str, str]
+        Keyed by ``TABLES``.
+    """
     eso_cases, eso_sweep = _eso_tables(cfg, res["theorem_eso"])
     return {"integral_action": _integral_table(cfg, res["integral_action"]),
             "y_over_u0": _yu0_table(res["y_over_u0"]),
@@ -182,7 +193,20 @@ def _title(cfg: ObserversStudyConfig, name: str) -> str:
 
 
 def run(cfg: ObserversStudyConfig, outdir: Path | None) -> dict[str, Any]:
-    """The whole study; writes into ``outdir`` when given and prints the tables. Returns results.json's content."""
+    """The whole study; prints the tables.
+
+    Parameters
+    ----------
+    cfg : ObserversStudyConfig
+    outdir : Path or None
+        Output directory (one Markdown file per table, observers.md, results.json); None
+        writes nothing.
+
+    Returns
+    -------
+    dict[str, Any]
+        results.json's content.
+    """
     t0 = time.time()
     res: dict[str, Any] = {}
     steps = [("integral_action", "integral action (DC gains, step responses)", loops.integral_action),
@@ -212,6 +236,7 @@ def run(cfg: ObserversStudyConfig, outdir: Path | None) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``ifoadrc study observers --out DIR [options]``; returns the exit code."""
     ap = argparse.ArgumentParser(prog="ifoadrc study observers", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, type=Path, help="output directory")
     ap.add_argument("--methods", default=",".join(ObserversStudyConfig.methods),

@@ -6,16 +6,26 @@ from typing import Sequence
 
 import numpy as np
 
-from ._section5_figures import _plt
-
-LABEL = {"io": "IO-ADRC", "fo": "FO-ADRC", "ifo": "IFO-ADRC"}
+from ._common import pyplot
 
 
 def step_family(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], reference_rpm: float,
                 title: str, current: Sequence[tuple[str, np.ndarray, np.ndarray]] = ()) -> None:
-    """Speed responses (r/min) of several runs, with the reference and the ±2 % band; optional
-    lower panel with the q-axis current references."""
-    plt = _plt()
+    """Speed responses of several runs, with the reference and the ±2 % band.
+
+    Parameters
+    ----------
+    path : Path
+        PNG file.
+    curves : sequence of (str, numpy.ndarray, numpy.ndarray)
+        (label, t in s, speed feedback n_f in r/min).
+    reference_rpm : float
+        The step's final value, r/min.
+    title : str
+    current : sequence of (str, numpy.ndarray, numpy.ndarray)
+        Optional lower panel: (label, t in s, q-axis current reference i_q* in A).
+    """
+    plt = pyplot()
     rows = 2 if current else 1
     fig, axes = plt.subplots(rows, 1, figsize=(7.5, 5.5 if rows == 2 else 4.0), sharex=True, squeeze=False)
     ax = axes[0, 0]
@@ -42,8 +52,20 @@ def step_family(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]]
 
 def fit_bode(path: Path, w: np.ndarray, measured: np.ndarray, fitted: np.ndarray, paper: np.ndarray,
              with_current_loop: np.ndarray | None = None) -> None:
-    """Bode plot of the identified speed-loop plant against `eq_45`."""
-    plt = _plt()
+    """Bode plot of the identified speed-loop plant against ``eq_45``.
+
+    Parameters
+    ----------
+    path : Path
+        PNG file.
+    w : numpy.ndarray
+        Frequencies, rad/s.
+    measured, fitted, paper : numpy.ndarray
+        Simulated response (ideal current loop), the second-order fit and ``eq_45``.
+    with_current_loop : numpy.ndarray or None
+        Simulated response with the PI current loop.
+    """
+    plt = pyplot()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
     for label, h, kw in (("simulated (ideal current loop)", measured, dict(ls="", marker="o", ms=4)),
                          ("fitted b/(s^2+a1 s+a0)", fitted, dict(lw=1.2)),

@@ -9,6 +9,9 @@ from typing import Any
 import numpy as np
 
 from .. import analysis as A
+from ..controllers import ADRCController, pd_gains
+from ..observers import ESOConfig, make_observer
+from ..plants import LTIPlant
 from ._observers_study_loops import ObserversStudyConfig, bisect_geometric
 from .section5 import controller_config, plant_params
 
@@ -31,8 +34,6 @@ def eso_verdict(m: int, n: int, gamma: float, omega_o_rad_s: float) -> dict[str,
 def discrete_observer_radius(cfg: ObserversStudyConfig, m: int, n: int, gamma: float, omega_o_rad_s: float,
                              method: str) -> float:
     """Spectral radius of the implemented observer alone (u an input; ``make_observer(...).ss``)."""
-    from ..observers import ESOConfig, make_observer
-
     obs = make_observer(ESOConfig(kind="ifo", b0=1.0, ts_s=cfg.base.ts_s, omega_o_rad_s=omega_o_rad_s, gamma=gamma,
                                   plant_order=m, observer_order=n, method=method, order=cfg.base.order))
     return A.discrete_stability(obs.ss[0]).spectral_radius
@@ -75,8 +76,6 @@ MODE_LABEL = {"bumpless": "bumpless (warm start {w} samples)", "no_history": "bu
 
 def reconfiguration_changes(cfg: ObserversStudyConfig) -> list[tuple[str, dict[str, Any]]]:
     """The changes applied to the Section V IFO-ADRC (the IO change carries IO's C_pd)."""
-    from ..controllers import pd_gains
-
     b = cfg.base
     kp_io, kd_io = pd_gains(b.kip, b.kid_s)
     return [(f"kind ifo -> io (kp = K_ip, kd = K_ip K_id)", dict(kind="io", kp=kp_io, kd=kd_io)),
@@ -91,9 +90,6 @@ def reconfiguration_changes(cfg: ObserversStudyConfig) -> list[tuple[str, dict[s
 
 def _switch_run(cfg: ObserversStudyConfig, changes: dict[str, Any] | None, mode: str) -> np.ndarray:
     """u of the Section V IFO unit step (IRID, faithful) with ``changes`` applied at the switch."""
-    from ..controllers import ADRCController
-    from ..plants import LTIPlant
-
     base = controller_config(cfg.base, "ifo", 1.0, "irid", "faithful")
     ctrl = ADRCController(base.replace(warm_start_samples=0) if mode == "no_history" else base)
     plant = LTIPlant(plant_params(cfg.base))

@@ -9,17 +9,33 @@ from typing import Any
 import numpy as np
 
 from .. import analysis as A
+from ..controllers import ADRCController
 from ..metrics import step_metrics
+from ..plants import LTIPlant
 from . import _section5_figures as fig
-from ._section5_config import (ALGORITHMS, PAPER, SWEEPS, Section5Config, _finite, _margins_dict, _progress,
-                               controller_config, plant_params)
+from ._common import finite, progress_printer
+from ._section5_config import (ALGORITHMS, PAPER, SWEEPS, Section5Config, _margins_dict, controller_config,
+                               plant_params)
+
+_progress = progress_printer("section5")
 
 # ---------------------------------------------------------------------------------------------
 # frequency domain
 
 
 def frequency_part(cfg: Section5Config) -> dict[str, Any]:
-    """Exact continuous margins, the fair PD, discretized margins, stability theorems."""
+    """Exact continuous margins, the fair PD, discretized margins, stability theorems.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+
+    Returns
+    -------
+    dict[str, Any]
+        ``margins``, ``fair_pd``, ``fair_pd_details``, ``margins_discretized_operators``,
+        ``stability_continuous`` of results.json.
+    """
     out: dict[str, Any] = {}
     m = {alg: A.loop_margins(cfg.loop(alg)) for alg in ALGORITHMS}
     out["margins"] = {alg: _margins_dict(v) for alg, v in m.items()}
@@ -71,7 +87,19 @@ def _band_intervals(w: np.ndarray, mask: np.ndarray) -> list[list[float]]:
 
 
 def mse_part(cfg: Section5Config, outdir: Path | None) -> dict[str, Any]:
-    """``e_ifo``, ``e_fo`` (``eq_43``) for the paper's parameters and the three sweeps."""
+    """The model errors ``e_ifo``, ``e_fo`` (``eq_43``) for the paper's parameters and the sweeps.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+    outdir : Path or None
+        Where to write ``figure_5_4.png`` and the sweep figures; None for no figure.
+
+    Returns
+    -------
+    dict[str, Any]
+        ``mse`` of results.json.
+    """
     w = np.geomspace(1e-1, 1e5, 1500)
     band = (w >= 1.0) & (w <= 1e4)
 
@@ -115,11 +143,25 @@ def mse_part(cfg: Section5Config, outdir: Path | None) -> dict[str, Any]:
 
 def simulate_step(cfg: Section5Config, alg: str, gain_scale: float, method: str, realization: str
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit-step response with ``ADRCController`` and ``LTIPlant``: the engine's sample order
-    ``y_k = plant.output; u_k = ctrl.step(r, y_k); plant.step(u_k)``. Returns t, y, u."""
-    from ..controllers import ADRCController
-    from ..plants import LTIPlant
+    """Step response of the implemented controller on the ZOH plant.
 
+    The engine's sample order: ``y_k = plant.output; u_k = ctrl.step(r, y_k); plant.step(u_k)``.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+    alg, method, realization : str
+        As in :func:`controller_config`.
+    gain_scale : float
+        K.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        Time, s.
+    y, u : numpy.ndarray
+        Plant output and command.
+    """
     ctrl = ADRCController(controller_config(cfg, alg, gain_scale, method, realization))
     plant = LTIPlant(plant_params(cfg))
     n = int(round(cfg.t_end_s / cfg.ts_s)) + 1
@@ -136,9 +178,19 @@ def simulate_step(cfg: Section5Config, alg: str, gain_scale: float, method: str,
 
 
 def time_part(cfg: Section5Config) -> tuple[dict[str, Any], dict[tuple, tuple[np.ndarray, np.ndarray]]]:
-    """Step responses, metrics, steady states and discrete checks for every method and realization."""
-    from ..controllers import ADRCController
+    """Step responses, metrics, steady states and discrete checks for every method and realization.
 
+    Parameters
+    ----------
+    cfg : Section5Config
+
+    Returns
+    -------
+    results : dict[str, Any]
+        ``tables``, ``details``, ``implemented``, ``steady_state``.
+    runs : dict[tuple, tuple[numpy.ndarray, numpy.ndarray]]
+        ``(discretization key, alg, K) -> (t, y)`` for the figures.
+    """
     runs: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     tables: dict[str, list[dict[str, Any]]] = {}
     details: dict[str, list[dict[str, Any]]] = {}
@@ -180,7 +232,7 @@ def time_part(cfg: Section5Config) -> tuple[dict[str, Any], dict[tuple, tuple[np
                         impl[alg] = {"states": int(lin[0].shape[0]), "stable": stab.stable,
                                      "spectral_radius": stab.spectral_radius,
                                      "margins_at_u": _margins_dict(md),
-                                     "plant_gain_range_b_over_b0": [md.gain_margin_lower, _finite(md.gain_margin_upper)]}
+                                     "plant_gain_range_b_over_b0": [md.gain_margin_lower, finite(md.gain_margin_upper)]}
                         st[alg] = asdict(ss)
             tables[key] = rows
             details[key] = extra
@@ -190,7 +242,19 @@ def time_part(cfg: Section5Config) -> tuple[dict[str, Any], dict[tuple, tuple[np
 
 
 def continuous_part(cfg: Section5Config) -> tuple[list[dict[str, Any]], dict[tuple, tuple[np.ndarray, np.ndarray]]]:
-    """Step responses of the continuous (exactly fractional) loops by Laplace inversion."""
+    """Step responses of the continuous (exactly fractional) loops by Laplace inversion.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+
+    Returns
+    -------
+    rows : list of dict
+        ``table_continuous`` rows.
+    runs : dict[tuple, tuple[numpy.ndarray, numpy.ndarray]]
+        ``("continuous", alg, K) -> (t, y)``.
+    """
     rows, runs = [], {}
     for alg in ALGORITHMS:
         for K in cfg.gain_scales:
@@ -206,13 +270,23 @@ def continuous_part(cfg: Section5Config) -> tuple[list[dict[str, Any]], dict[tup
 
 
 def plant_gain_tolerance(cfg: Section5Config) -> dict[str, Any]:
-    """Continuous loop gain at the plant input: the factors b/b0 the loop tolerates."""
+    """Continuous loop gain at the plant input: the factors b/b0 the loop tolerates.
+
+    Parameters
+    ----------
+    cfg : Section5Config
+
+    Returns
+    -------
+    dict[str, Any]
+        Per algorithm: crossover (rad/s), phase margin (deg), gain margins, b/b0 range.
+    """
     out = {}
     for alg in ALGORITHMS:
         m = A.loop_margins(cfg.loop(alg), at="u")
-        out[alg] = {"omega_c_rad_s": _finite(m.omega_c_rad_s), "phase_margin_deg": _finite(m.phase_margin_deg),
+        out[alg] = {"omega_c_rad_s": finite(m.omega_c_rad_s), "phase_margin_deg": finite(m.phase_margin_deg),
                     "gain_margins": [float(g) for g in m.gain_margins],
-                    "b_over_b0_range": [m.gain_margin_lower, _finite(m.gain_margin_upper)]}
+                    "b_over_b0_range": [m.gain_margin_lower, finite(m.gain_margin_upper)]}
     return out
 
 
@@ -225,7 +299,18 @@ def _row(rows, alg, K):
 
 
 def claims(res: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each claim of Sections IV-V with the numbers that decide it (paper configuration first)."""
+    """Each claim of Sections IV-V with the numbers that decide it (paper configuration first).
+
+    Parameters
+    ----------
+    res : dict[str, Any]
+        The study's results so far (margins, fair PD, tables, MSE, plant-gain tolerance).
+
+    Returns
+    -------
+    list of dict
+        ``{"claim", "run" (when per run), "holds", "numbers"}``.
+    """
     out = []
     m, pd = res["margins"], res["fair_pd"]
     out.append({"claim": "IFO-ADRC: w_c = 42 rad/s, phase margin 39.9 deg",

@@ -1,1 +1,0 @@
-"""Command-line reports built on the core (accuracy tables, studies)."""
