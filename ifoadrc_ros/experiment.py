@@ -4,7 +4,7 @@ Runs the protocol on the lockstep stack, records every run, scores the bags, and
 table with the in-process engine.
 
 For each run of the protocol (every algorithm x every gain scale K, see
-``ifoadrc_core.protocol``) a fresh lockstep stack is started (plant, controller and recorder as
+``ifoadrc_ros.protocol``) a fresh lockstep stack is started (plant, controller and recorder as
 separate processes: the run starts from rest with plant and controller reset); the algorithm
 and gains are set live through the controller's parameter services while the plant holds at
 t = 0, load steps are applied by holding the plant at their times, and the bag is scored with

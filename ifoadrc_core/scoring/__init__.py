@@ -11,6 +11,9 @@ A run is split at reference steps, parameter changes (``/parameter_events`` + th
 parameter snapshot) and gaps; each step-response segment is labelled with the algorithm and
 gains in force and scored with ``ifoadrc_core.metrics`` (overshoot %, settling 2 %/5 %, rise
 time, peak, steady-state error, IAE, ITAE) on the output normalized by its step.
+
+Depends on ``ifoadrc_core.bags`` (mcap, rosbags, zstandard, lz4) and ``ifoadrc_core.metrics``;
+no ROS, no matplotlib.
 """
 from ._bag import ScoringError, open_for_scoring, run_from_bag
 from ._run import ALGORITHMS, GAIN_KEYS, Epoch, Label, Run, label_of, relevant_changes, run_from_trace

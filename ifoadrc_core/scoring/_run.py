@@ -2,8 +2,8 @@
 state of the controller and plant over time (epochs), from a bag or an in-process trace.
 
 Parameter names are those of the ROS nodes (``algorithm``, ``gain_scale``, ``io.kp``, ``io.kd``,
-``fo.kp``, ``ifo.kp``, ``omega_o``, ...; see ``ifoadrc_ros._servo_params``), so a bag and an
-in-process run of the same scenario get the same labels.
+``fo.kp``, ``ifo.kp``, ``omega_o``, ...), so a bag and an in-process run of the same scenario get
+the same labels.
 """
 from __future__ import annotations
 
