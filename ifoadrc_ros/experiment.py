@@ -4,7 +4,7 @@ Runs the protocol on the lockstep stack, records every run, scores the bags, and
 table with the in-process engine.
 
 For each run of the protocol (every algorithm x every gain scale K, see
-``ifoadrc_core.protocol``) a fresh lockstep stack is started (plant, controller and recorder as
+``ifoadrc_ros.protocol``) a fresh lockstep stack is started (plant, controller and recorder as
 separate processes: the run starts from rest with plant and controller reset); the algorithm
 and gains are set live through the controller's parameter services while the plant holds at
 t = 0, load steps are applied by holding the plant at their times, and the bag is scored with
@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ifoadrc_core.protocol import Protocol, ProtocolError, load_protocol
+from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
 
 __all__ = ["main", "compare_rows", "COMPARED"]
 
@@ -180,7 +180,7 @@ def main(argv: list[str]) -> int:
 
 
 def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
-    from ifoadrc_core.reports.score import _annotated, markdown_tables, write_outputs
+    from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
     from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
 
     from ._experiment_twin import twin_run
@@ -253,7 +253,7 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
         write_outputs(out, twin_scores, figures=False, extra=extra, annotate=annotate)
         code = 1 if failures else 0
     else:
-        rows = _annotated(stack_scores.rows(), annotate)
+        rows = annotate_rows(stack_scores.rows(), annotate)
         cmp = compare_rows(rows, twin_res["table"])
         extra.update({"mode": "ros-lockstep", "reset": "fresh stack per run", "runs": costs,
                       "comparison_with_in_process": cmp, "cost": _cost_summary(costs)})
