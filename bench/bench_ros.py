@@ -23,7 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ifoadrc_ros._processes import ProcessGroup, ros_test_env  # noqa: E402
+from ifoadrc_ros.processes import ProcessGroup, ros_test_env  # noqa: E402
 
 FINISHED = re.compile(r"finished: (\d+) steps.*?\((\d+) steps/s\)(?:.*realtime: rate ([\d.]+) Hz, period jitter "
                       r"median ([\d.]+) us, p99 ([\d.]+) us, late commands (\d+))?")

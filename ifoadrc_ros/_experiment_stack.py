@@ -27,7 +27,9 @@ import yaml
 from ifoadrc_core.protocol import Protocol, RunSpec
 
 from ._experiment_twin import controller_start_values, load_parameter, plant_start_values, tick_of
-from ._processes import ProcessGroup
+from .controller_params import CONTROLLER_SPECS
+from .plant_params import PLANT_SPECS
+from .processes import ProcessGroup, pid_alive
 
 __all__ = ["StackRun", "StackSession", "RunFailed"]
 
@@ -71,9 +73,6 @@ def _nest(flat: dict[str, Any]) -> dict[str, Any]:
 
 def startup_parameters(protocol: Protocol) -> dict[str, Any]:
     """The ROS parameter file of a run: only what differs from the nodes' defaults."""
-    from ._servo_params import CONTROLLER_SPECS
-    from .plant import PLANT_SPECS
-
     c_def = {s.name: s.default for s in CONTROLLER_SPECS}
     p_def = {s.name: s.default for s in PLANT_SPECS}
     ctrl = {k: v for k, v in controller_start_values(protocol).items() if c_def.get(k) != v or k.startswith("reference.")}
@@ -93,8 +92,6 @@ def _kill_leftovers(stack_log: Path) -> None:
     import os
     import re
     import signal
-
-    from ._processes import pid_alive
 
     try:
         pids = [int(p) for p in re.findall(r"started \w+ \(pid (\d+)\)", stack_log.read_text(errors="replace"))]

@@ -1,14 +1,14 @@
 """The in-process twin of a protocol run: the same scenario on ``ifoadrc_core.simulation``.
 
 The twin builds exactly what the nodes build from their parameters: the controller's
-configuration from the startup values (``_servo_params.controller_config``), the live change at
+configuration from the startup values (``controller_params.controller_config``), the live change at
 t = 0 as the node hands it to its host (``servo_changes`` -> ``schedule``), the plant node's
 model (PMSM with its motor and sensor parameters, or the Section V LTI plant), and the
 protocol's load steps as plant changes at their ticks. A lockstep run on the stack must
 therefore give the same trace (to 1e-9) and the same scores.
 
-The plant node's parameter table (``ifoadrc_ros.plant``) imports rclpy; everything else here
-is ROS-free.
+Free of rclpy: the parameter tables and model builders come from ``controller_params`` and
+``plant_params``.
 """
 from __future__ import annotations
 
@@ -16,6 +16,10 @@ from typing import Any
 
 from ifoadrc_core.protocol import Protocol, RunSpec
 from ifoadrc_core.scoring import Run, run_from_trace
+
+from .controller_params import CONTROLLER_SPECS, controller_config, servo_changes
+from .parameters import check_value
+from .plant_params import PLANT_SPECS, plant_models
 
 __all__ = ["controller_start_values", "plant_start_values", "twin_run", "tick_of", "load_parameter"]
 
@@ -39,8 +43,6 @@ def _coerce(spec, value: Any) -> Any:
 
 
 def _values(protocol: Protocol, specs, given: dict[str, Any], section: str, node: str) -> dict[str, Any]:
-    from ._parameters import check_value
-
     by_name = {s.name: s for s in specs}
     values = {s.name: s.default for s in specs}
     for name, (where, value) in given.items():
@@ -63,8 +65,6 @@ def controller_start_values(protocol: Protocol) -> dict[str, Any]:
     """Every controller parameter at start-up: the node's defaults, the plant kind and rate, the
     nominal LTI model (default: the plant's), the protocol's ``controller`` entries and the
     reference profile (``ValueError`` naming the file and the field)."""
-    from ._servo_params import CONTROLLER_SPECS
-
     given: dict[str, tuple[str, Any]] = {"plant": ("plant", protocol.plant), "rate_hz": ("rate_hz", protocol.rate_hz)}
     if protocol.plant == "lti":
         for name in ("lti.a", "lti.b"):
@@ -80,8 +80,6 @@ def controller_start_values(protocol: Protocol) -> dict[str, Any]:
 def plant_start_values(protocol: Protocol) -> dict[str, Any]:
     """Every plant-node parameter at start-up: defaults, the plant kind and rate, the protocol's
     ``plant_params`` and the initial load."""
-    from .plant import PLANT_SPECS
-
     given: dict[str, tuple[str, Any]] = {"plant": ("plant", protocol.plant), "rate_hz": ("rate_hz", protocol.rate_hz)}
     given.update({k: ("plant_params", v) for k, v in protocol.plant_params.items()})
     given[load_parameter(protocol)] = ("load", protocol.load.initial)
@@ -92,9 +90,6 @@ def twin_run(protocol: Protocol, run: RunSpec) -> Run:
     """The in-process :class:`~ifoadrc_core.scoring.Run` of one protocol run."""
     from ifoadrc_core.plants import PMSM, LTIPlant, LTIPlantParams
     from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, ParameterChange, Piecewise, SpeedServo, simulate
-
-    from ._servo_params import controller_config, servo_changes
-    from .plant import PlantNode
 
     c0 = controller_start_values(protocol)
     c1 = {**c0, **run.live_parameters()}
@@ -109,7 +104,7 @@ def twin_run(protocol: Protocol, run: RunSpec) -> Run:
         core_load, output, unit, tag, aux = "disturbance", "y", "", "y", ()
     else:
         ctrl = SpeedServo(cfg0)
-        motor, sensors = PlantNode._models(p0)
+        motor, sensors = plant_models(p0)
         plant = PMSM(motor, sensors, ts, load_torque=float(p0[load]), computation_delay=bool(p0["computation_delay"]),
                      initial_speed_rpm=float(p0["initial_speed_rpm"]), integrator=p0["integrator"])
         core_load, output, unit, tag, aux = "load_torque", "speed_rpm", "r/min", "rpm", ("i_q_ref_A",)

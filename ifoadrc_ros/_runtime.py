@@ -26,6 +26,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from .parameters import MOTOR_FILE, help_text
+
 __all__ = ["run_nodes", "make_executor", "EXECUTORS", "SPIN_SLICE_S", "request_stop", "wants_help", "node_main",
            "diagnostics_message", "set_fifo_priority"]
 
@@ -105,8 +107,6 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
 
 def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[str] | None = None) -> int:
     """``main`` of a node executable: ``--help`` lists the parameters, else run one node."""
-    from ._parameters import MOTOR_FILE, help_text
-
     args = list(sys.argv if argv is None else argv)
     if wants_help(args):
         print(help_text(executable, summary, (MOTOR_FILE, *specs)))

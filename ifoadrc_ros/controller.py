@@ -11,7 +11,7 @@ Topics (see ``ifoadrc_ros.topics``): subscribes ``measurement`` (JointState, raw
 ``speed_ref`` (Float64, r/min: from its arrival on it replaces the reference profile);
 publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz).
 
-Parameters: ``ifoadrc_ros._servo_params.CONTROLLER_SPECS``. One set-parameters callback
+Parameters: ``ifoadrc_ros.controller_params.CONTROLLER_SPECS``. One set-parameters callback
 validates the whole set (ranges, choices, the core configuration's own rules and the exact
 discrete-time stability check); an accepted set is handed to ``SpeedServo.schedule`` and takes
 effect at the start of the next step (the log line names that tick).
@@ -31,11 +31,12 @@ from rclpy.task import Future
 from ifoadrc_core.simulation import Piecewise
 
 from . import topics
-from ._cdr import JointStateCodec, parse_joint_state
-from ._parameters import candidate, declare_checked
+from .cdr import JointStateCodec, parse_joint_state
+from ._node_parameters import declare_checked
+from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
-from ._servo_params import CONTROLLER_SPECS, controller_config, servo_changes, stability_reason
+from .controller_params import CONTROLLER_SPECS, controller_config, servo_changes, stability_reason
 
 __all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
 

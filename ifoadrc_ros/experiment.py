@@ -33,6 +33,9 @@ from typing import Any
 
 from ifoadrc_core.protocol import Protocol, ProtocolError, load_protocol
 
+from ._experiment_twin import controller_start_values, plant_start_values, twin_run
+from .plant_params import PLANT_SPECS
+
 __all__ = ["main", "compare_rows", "COMPARED"]
 
 #: Metrics compared between the stack and the twin, with the floor of the relative difference
@@ -118,8 +121,6 @@ def _comparison_md(cmp: dict[str, Any]) -> str:
 def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
     if in_process:
         return None
-    from .plant import PLANT_SPECS
-
     choices = next((s.choices for s in PLANT_SPECS if s.name == "plant"), ())
     if protocol.plant not in choices:
         return (f"{protocol.source}: plant={protocol.plant!r} is not hosted by the plant node (it offers: "
@@ -150,8 +151,6 @@ def main(argv: list[str]) -> int:
         if problem:
             raise ProtocolError(problem)
         if protocol.plant == "pmsm":
-            from ._experiment_twin import controller_start_values, plant_start_values
-
             controller_start_values(protocol)
             plant_start_values(protocol)
     except (ProtocolError, ValueError) as exc:
@@ -182,8 +181,6 @@ def main(argv: list[str]) -> int:
 def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
     from ifoadrc_core.reports.score import _annotated, markdown_tables, write_outputs
     from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
-
-    from ._experiment_twin import twin_run
 
     out: Path = args.out
     progress = _Progress(len(runs))

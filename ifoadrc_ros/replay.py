@@ -176,7 +176,7 @@ class Replay(Node):
         if p("observer.config") == "snapshot":
             from ifoadrc_core.bags import read_parameter_log
 
-            from ._servo_params import servo_config
+            from .controller_params import servo_config
 
             node = p("observer.node")
             snapshot = read_parameter_log(self.bag).snapshot.get(node)

@@ -23,7 +23,7 @@ from typing import Any
 
 import yaml
 
-from ._processes import ProcessGroup
+from .processes import ProcessGroup
 
 __all__ = ["main", "build_parser", "node_commands"]
 

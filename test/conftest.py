@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ifoadrc_ros._processes import ProcessGroup, pid_alive, ros_test_env
+from ifoadrc_ros.processes import ProcessGroup, pid_alive, ros_test_env
 
 _LOCKS = Path("/tmp/ifoadrc_ros_domains")
 _DOMAINS = range(11, 101)  # 0 (the default) stays free for interactive use; <= 101 on Linux

@@ -61,7 +61,7 @@ class Collector:
 
     def decoded(self, topic: str) -> list[tuple[int, dict[str, float]]]:
         """(stamp in ns, {name: value}) of every message, in arrival order."""
-        from ifoadrc_ros._cdr import parse_joint_state
+        from ifoadrc_ros.cdr import parse_joint_state
 
         out = []
         for data in self.msgs[topic]:

@@ -6,7 +6,7 @@ speed-loop sample, with ``speed_ref_rpm`` and ``param_seq``), the recorder's par
 of ``/plant`` and ``/controller`` and ``/parameter_events``; receive (log) times advance by
 ``wall_per_tick_ns`` per tick, a parameter change is received just before the first
 measurement of the tick it applies to, as in a lockstep run that holds for the change.
-No ROS is needed (the CDR comes from ``ifoadrc_ros._cdr`` and ``ifoadrc_core.bags``).
+No ROS is needed (the CDR comes from ``ifoadrc_ros.cdr`` and ``ifoadrc_core.bags``).
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ifoadrc_core.bags import EVENTS_TOPIC, SNAPSHOT_TOPIC, BagWriter, encode_parameter_event
-from ifoadrc_ros._cdr import JointStateCodec
+from ifoadrc_ros.cdr import JointStateCodec
 
 MEASUREMENT_NAMES = ("angle_rad", "speed_rpm", "speed_raw_rpm", "i_d_A", "i_q_A")
 ESTIMATE_NAMES = ("z_1", "z_2", "z_3", "f_hat", "q_hat", "u0", "u", "speed_ref_rpm", "i_q_ref_A", "param_seq",

@@ -148,7 +148,7 @@ def test_stack_record_writes_a_self_describing_bag_of_the_real_nodes(procs, tmp_
     snapshots, exact accounting of what was sent before the recorder matched; and the observer
     replayed offline over the recorded y and u (replay's observer mode, ESO built from the
     controller's snapshot) reproduces the controller's recorded estimates."""
-    from ifoadrc_ros._servo_params import servo_config
+    from ifoadrc_ros.controller_params import servo_config
     from ifoadrc_ros.topics import TOPIC_TYPES
 
     out = tmp_path / "stackbag"

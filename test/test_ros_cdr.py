@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ifoadrc_ros._cdr import JointStateCodec, decode_clock, encode_clock, parse_joint_state  # noqa: E402
+from ifoadrc_ros.cdr import JointStateCodec, decode_clock, encode_clock, parse_joint_state  # noqa: E402
 
 CASES = [
     (("angle_rad", "speed_rpm", "speed_raw_rpm", "i_d_A", "i_q_A"), "pmsm"),

@@ -18,7 +18,7 @@ TS = 1.0 / 8000.0
 def _section5_values(**changes):
     import yaml
 
-    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS
 
     v = {s.name: s.default for s in CONTROLLER_SPECS}
     doc = yaml.safe_load((ROOT / "config" / "servo_section5.yaml").read_text())["/**/controller"]["ros__parameters"]
@@ -39,7 +39,7 @@ def test_section5_plant_lockstep_equals_sample_loop(ros_procs):
     from ifoadrc_core.controllers import ADRCController
     from ifoadrc_core.plants import LTIPlant
 
-    from ifoadrc_ros._servo_params import lti_adrc_config
+    from ifoadrc_ros.controller_params import lti_adrc_config
 
     col = Collector(("measurement", "command"))
     try:

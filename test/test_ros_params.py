@@ -26,7 +26,7 @@ def rclpy_ready(ros_env):
 def test_default_parameters_are_section6(alg):
     from ifoadrc_core.simulation import section6_servo_config
 
-    from ifoadrc_ros._servo_params import CONTROLLER_SPECS, servo_config
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS, servo_config
 
     v = {s.name: s.default for s in CONTROLLER_SPECS} | {"algorithm": alg}
     assert servo_config(v) == section6_servo_config(alg)
@@ -35,9 +35,9 @@ def test_default_parameters_are_section6(alg):
 
 
 def test_specs_are_complete():
-    from ifoadrc_ros._parameters import check_value
-    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
-    from ifoadrc_ros.plant import PLANT_SPECS
+    from ifoadrc_ros.parameters import check_value
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS
+    from ifoadrc_ros.plant_params import PLANT_SPECS
 
     for specs in (CONTROLLER_SPECS, PLANT_SPECS):
         names = [s.name for s in specs]
@@ -135,9 +135,9 @@ def test_motor_file_sets_the_motor_defaults(rclpy_ready, tmp_path):
 def test_shipped_parameter_files_name_declared_parameters(path):
     from rclpy.parameter import parameter_dict_from_yaml_file
 
-    from ifoadrc_ros._parameters import MOTOR_FILE
-    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
-    from ifoadrc_ros.plant import PLANT_SPECS
+    from ifoadrc_ros.parameters import MOTOR_FILE
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS
+    from ifoadrc_ros.plant_params import PLANT_SPECS
 
     declared = {"controller": {s.name for s in CONTROLLER_SPECS} | {MOTOR_FILE.name},
                 "plant": {s.name for s in PLANT_SPECS} | {MOTOR_FILE.name}}

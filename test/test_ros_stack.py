@@ -12,7 +12,7 @@ from ros_helpers import Collector, node_cmd, stack_cmd, wait_for_node
 
 pytest.importorskip("rclpy")
 
-from ifoadrc_ros._processes import pid_alive  # noqa: E402
+from ifoadrc_ros.processes import pid_alive  # noqa: E402
 
 
 def _started_pids(stream, count: int, timeout_s: float = 20.0) -> dict[str, int]:
@@ -59,7 +59,7 @@ class FakeController:
 
     def __init__(self, col: Collector, skip: int) -> None:
         from ifoadrc_ros import topics
-        from ifoadrc_ros._cdr import JointStateCodec, parse_joint_state
+        from ifoadrc_ros.cdr import JointStateCodec, parse_joint_state
 
         self.codec = JointStateCodec(("u_d_V", "u_q_V"))
         self.pub = col.node.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
@@ -94,7 +94,7 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
         assert fake.arrivals[6] - fake.arrivals[5] >= 0.4  # waited the timeout, then went on
         rows = {}
         for data in col.msgs["measurement"]:
-            from ifoadrc_ros._cdr import parse_joint_state
+            from ifoadrc_ros.cdr import parse_joint_state
 
             sec, nsec, _, names, pos, _, _ = parse_joint_state(data)
             rows.setdefault((sec * 10**9 + nsec) // 62500, dict(zip(names, pos)))

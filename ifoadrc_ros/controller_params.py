@@ -18,7 +18,7 @@ from ifoadrc_core.motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScal
 from ifoadrc_core.plants import PMSMParams
 from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
 
-from ._parameters import Spec
+from .parameters import Spec
 
 __all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
            "servo_changes", "ALGORITHMS"]

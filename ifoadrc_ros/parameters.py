@@ -1,23 +1,42 @@
-"""Declarative ROS parameters: one table per node gives the declaration (descriptor with
-description, range, choices, read-only), the ``--help`` text, the README table and the range
-check of the node's single validating set-parameters callback.
+"""Declarative ROS parameters, free of rclpy.
+
+One table of :class:`Spec` per node gives the declaration (descriptor with description, range,
+choices, read-only), the ``--help`` text, the Markdown table of the documentation and the range
+check of the node's single validating set-parameters callback. The tables themselves live in
+``controller_params``, ``plant_params`` and ``bag_params``; ``_node_parameters`` declares them
+on an rclpy node.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-__all__ = ["Spec", "declare_all", "current_values", "check_value", "help_text", "markdown_table",
-           "motor_defaults", "MOTOR_FILE", "declare_checked", "candidate"]
+__all__ = ["Spec", "check_value", "help_text", "markdown_table", "by_name", "candidate", "MOTOR_FILE",
+           "with_motor_defaults", "find_motor_file"]
 
 
 @dataclass(frozen=True)
 class Spec:
-    """One parameter. ``default`` fixes the type (bool, int, float, str or list of float).
+    """One ROS parameter of a node.
 
-    ``lo``/``hi``: inclusive range (numbers); ``choices``: allowed strings; ``read_only``: needs a
-    restart (set it with ``-p`` or ``--params-file``); ``unit`` is shown with the description.
+    Parameters
+    ----------
+    name : str
+        Parameter name (dots group, e.g. ``motor.rs_ohm``).
+    default : bool, int, float, str, list of float or list of str
+        Default value; its Python type fixes the parameter type (:attr:`kind`).
+    description : str
+        What the parameter sets (the descriptor's description starts with it).
+    unit : str, optional
+        Unit shown with the description (``"s"``, ``"rad/s"``, ...).
+    lo, hi : float, optional
+        Inclusive range of a number (None: unbounded on that side).
+    choices : tuple of str, optional
+        Allowed values of a string.
+    read_only : bool, optional
+        True when a change needs a restart (set it with ``-p`` or ``--params-file``).
     """
 
     name: str
@@ -31,6 +50,7 @@ class Spec:
 
     @property
     def kind(self) -> str:
+        """Parameter type: ``bool``, ``int``, ``float``, ``str``, ``float[]`` or ``str[]``."""
         d = self.default
         if isinstance(d, bool):
             return "bool"
@@ -40,9 +60,12 @@ class Spec:
             return "float"
         if isinstance(d, str):
             return "str"
+        if d and all(isinstance(x, str) for x in d):
+            return "str[]"
         return "float[]"
 
     def text(self) -> str:
+        """The descriptor's description: meaning, unit, choices, range, read-only note."""
         parts = [self.description]
         if self.unit:
             parts.append(f"[{self.unit}]")
@@ -60,7 +83,21 @@ def _num(v: float | None) -> str:
 
 
 def check_value(spec: Spec, value: Any) -> str | None:
-    """Reason why ``value`` is not allowed for ``spec`` (None when it is)."""
+    """Why ``value`` is not allowed for ``spec``.
+
+    Parameters
+    ----------
+    spec : Spec
+        The parameter.
+    value : Any
+        Candidate value (an int is accepted for a float parameter).
+
+    Returns
+    -------
+    str or None
+        One line ``name=value is out of range: ...`` / ``... is not allowed: ...``; None when the
+        value is allowed.
+    """
     kind = spec.kind
     if kind == "float" and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
@@ -71,6 +108,7 @@ def check_value(spec: Spec, value: Any) -> str | None:
         "str": isinstance(value, str),
         "float[]": isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
                                                            for v in value),
+        "str[]": isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value),
     }[kind]
     if not ok_type:
         return f"{spec.name}={value!r} is not allowed: expected a {kind}"
@@ -87,37 +125,23 @@ def check_value(spec: Spec, value: Any) -> str | None:
     return None
 
 
-def declare_all(node, specs: Iterable[Spec]) -> None:
-    """Declare every parameter with its descriptor (values from -p / --params-file override)."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-
-    types = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,
-             "float": ParameterType.PARAMETER_DOUBLE, "str": ParameterType.PARAMETER_STRING,
-             "float[]": ParameterType.PARAMETER_DOUBLE_ARRAY}
-    for s in specs:
-        d = ParameterDescriptor(name=s.name, type=types[s.kind], description=s.text(), read_only=s.read_only)
-        if s.choices:
-            d.additional_constraints = "one of: " + ", ".join(s.choices)
-        if s.kind == "float" and (s.lo is not None or s.hi is not None):
-            d.floating_point_range = [FloatingPointRange(
-                from_value=-math.inf if s.lo is None else float(s.lo),
-                to_value=math.inf if s.hi is None else float(s.hi), step=0.0)]
-        if s.kind == "int" and (s.lo is not None or s.hi is not None):
-            d.integer_range = [IntegerRange(from_value=int(s.lo if s.lo is not None else -2**63),
-                                            to_value=int(s.hi if s.hi is not None else 2**63 - 1), step=1)]
-        default = list(s.default) if s.kind == "float[]" else s.default
-        node.declare_parameter(s.name, default, d)
-
-
-def current_values(node, specs: Iterable[Spec]) -> dict[str, Any]:
-    out = {}
-    for s in specs:
-        v = node.get_parameter(s.name).value
-        out[s.name] = [float(x) for x in v] if s.kind == "float[]" else v
-    return out
-
-
 def help_text(executable: str, summary: str, specs: Sequence[Spec]) -> str:
+    """The ``--help`` text of a node executable.
+
+    Parameters
+    ----------
+    executable : str
+        Name after ``ros2 run ifoadrc_ros``.
+    summary : str
+        One paragraph on what the node does.
+    specs : sequence of Spec
+        Every parameter the node declares, in declaration order.
+
+    Returns
+    -------
+    str
+        Usage line, summary and one line per parameter.
+    """
     lines = [f"usage: ros2 run ifoadrc_ros {executable} [--ros-args -p NAME:=VALUE ... --params-file FILE]",
              "", summary, "", "parameters:"]
     for s in specs:
@@ -127,6 +151,18 @@ def help_text(executable: str, summary: str, specs: Sequence[Spec]) -> str:
 
 
 def markdown_table(specs: Sequence[Spec]) -> str:
+    """A Markdown table of parameters (name, type, default, unit, range or choices, live, meaning).
+
+    Parameters
+    ----------
+    specs : sequence of Spec
+        The parameters, one row each, in this order.
+
+    Returns
+    -------
+    str
+        The table, without a trailing newline.
+    """
     rows = ["| parameter | type | default | unit | range / choices | live | meaning |",
             "|---|---|---|---|---|---|---|"]
     for s in specs:
@@ -139,39 +175,55 @@ def markdown_table(specs: Sequence[Spec]) -> str:
 
 
 def by_name(specs: Iterable[Spec]) -> Mapping[str, Spec]:
+    """``{spec.name: spec}`` of a table."""
     return {s.name: s for s in specs}
 
 
-#: read-only string parameter of both nodes: a motor YAML (``ifoadrc_core.motors.load_motor_yaml``
-#: format, e.g. config/motor_60st_m00630c.yaml) that gives the defaults of the ``motor.*`` parameters
+#: read-only string parameter of the plant and controller nodes: a motor YAML
+#: (``load_motor_yaml`` format, e.g. config/motor_60st_m00630c.yaml) giving the ``motor.*`` defaults
 MOTOR_FILE = Spec("motor_file", "", "motor YAML giving the defaults of motor.* (load_motor_yaml format; "
                   "relative paths: working directory, then the package's config/)", read_only=True)
 
 
-def motor_defaults(node, specs: Sequence[Spec]) -> tuple[Spec, ...]:
-    """Declare ``motor_file``; when set, return ``specs`` with the ``motor.*`` defaults taken from
-    that file (explicit ``motor.*`` values from -p / --params-file still win)."""
-    from dataclasses import replace
-    from pathlib import Path
+def find_motor_file(path: str, config_dirs: Sequence[Path] = ()) -> Path:
+    """The file ``motor_file=path`` names.
 
-    declare_all(node, [MOTOR_FILE])
-    path = node.get_parameter("motor_file").value
-    if not path:
-        return tuple(specs)
-    from ifoadrc_core.motors import load_motor_yaml
+    Parameters
+    ----------
+    path : str
+        Absolute path, or relative to the working directory, then to each of ``config_dirs``.
+    config_dirs : sequence of Path, optional
+        Directories searched for a relative ``path`` after the working directory (the nodes pass
+        the installed package's ``config/``).
 
+    Returns
+    -------
+    Path
+        The first existing file (``ValueError`` when there is none).
+    """
     candidates = [Path(path)]
     if not Path(path).is_absolute():
-        try:
-            from ament_index_python.packages import get_package_share_directory
-
-            candidates.append(Path(get_package_share_directory("ifoadrc_ros")) / "config" / path)
-        except Exception:  # not installed with an ament index: the working directory only
-            pass
+        candidates += [Path(d) / path for d in config_dirs]
     found = next((c for c in candidates if c.is_file()), None)
     if found is None:
         raise ValueError(f"motor_file={path!r} is not allowed: no such file")
-    motor = load_motor_yaml(found)
+    return found
+
+
+def with_motor_defaults(specs: Sequence[Spec], motor) -> tuple[Spec, ...]:
+    """``specs`` with the default of every ``motor.<field>`` taken from ``motor``.
+
+    Parameters
+    ----------
+    specs : sequence of Spec
+        A node's table.
+    motor : PMSMParams
+        The motor whose fields give the new defaults (explicit ``-p`` values still win).
+
+    Returns
+    -------
+    tuple of Spec
+    """
     out = []
     for s in specs:
         if s.name.startswith("motor.") and hasattr(motor, s.name[6:]):
@@ -181,29 +233,35 @@ def motor_defaults(node, specs: Sequence[Spec]) -> tuple[Spec, ...]:
     return tuple(out)
 
 
-def declare_checked(node, specs: Sequence[Spec]) -> tuple[Mapping[str, Spec], dict[str, Any]]:
-    """``motor_file`` defaults, declaration, then the start values checked (``ValueError`` with the
-    reason, so a node with a bad -p/--params-file value does not start) -> (specs by name, values)."""
-    specs = motor_defaults(node, specs)
-    declare_all(node, specs)
-    values = current_values(node, specs)
-    for s in specs:
-        reason = check_value(s, values[s.name])
-        if reason:
-            raise ValueError(reason)
-    return by_name(specs), values
-
-
 def _python(spec: Spec, value: Any) -> Any:
     if spec.kind == "float[]":
         return [float(x) for x in value]
+    if spec.kind == "str[]":
+        return [str(x) for x in value]
     if spec.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value
 
 
 def candidate(specs: Mapping[str, Spec], values: Mapping[str, Any], params) -> tuple[dict[str, Any], str | None]:
-    """``values`` with a parameter set applied, or the reason the first bad entry is refused."""
+    """The values a parameter set would give, or the reason it is refused.
+
+    Parameters
+    ----------
+    specs : mapping of str to Spec
+        The node's table by name.
+    values : mapping of str to Any
+        Current values.
+    params : iterable
+        The requested changes: objects with ``name`` and ``value`` (``rclpy.parameter.Parameter``).
+
+    Returns
+    -------
+    values : dict
+        ``values`` with the set applied (up to the first refused entry).
+    reason : str or None
+        Why the first refused entry is refused; None when the whole set is allowed.
+    """
     cand = dict(values)
     for p in params:
         spec = specs.get(p.name)
