@@ -1,6 +1,6 @@
 """Process runtime shared by the node executables: init, signals, executor, clean shutdown.
 
-Facts this module works around (rclpy 9.1.2, measured here, see test/test_ros_stack.py):
+rclpy behaviour this module works around:
 
 * ``rclpy.experimental.EventsExecutor.spin()`` ignores SIGINT/SIGTERM (rclpy's own signal
   handler shuts the context down, the events executor never notices and the process hangs);
@@ -12,7 +12,7 @@ Facts this module works around (rclpy 9.1.2, measured here, see test/test_ros_st
 
 :func:`run_nodes` is the ``main`` of every node executable: ``rclpy.init`` with the ROS
 arguments, build the nodes, spin until a signal or a node completes the stop future with an
-exit code, then destroy every node and shut down (the ``finally`` of STYLE.md).
+exit code, then destroy every node and shut down on every path.
 """
 from __future__ import annotations
 

@@ -1,12 +1,11 @@
 """Hand-rolled CDR of the two hot-path messages: ``sensor_msgs/JointState`` and ``rosgraph_msgs/Clock``.
 
-The loop topics carry one message per 62.5 µs tick, so the nodes publish serialized bytes and
-subscribe with ``raw=True``: packing a fixed layout with ``struct`` costs a few µs, while the
-rclpy message classes convert names and arrays on every message (the cross-process lockstep
-rate goes from ~2.8k to ~4.5k round trips/s on the 2-core box, see bench/bench_ros.py). The
-bytes are exact XCDR1 little-endian (zero padding, no trailing bytes; unlike
+The loop topics carry one message per plant tick, so the nodes publish serialized bytes and
+subscribe with ``raw=True``: packing a fixed layout with ``struct`` is much cheaper than the
+rclpy message classes, which convert names and arrays on every message. The bytes are exact
+XCDR1 little-endian (zero padding, no trailing bytes; unlike
 ``rclpy.serialization.serialize_message``, which appends stray bytes after an empty float64
-sequence), so rclpy, rosbags and the mcap decoder read them (test/test_ros_cdr.py).
+sequence), so rclpy, rosbags and the mcap decoder read them.
 
 Layout of JointState (alignment relative to the end of the 4-byte encapsulation header):
 ``int32 sec, uint32 nanosec, string frame_id, sequence<string> name, sequence<double> position,

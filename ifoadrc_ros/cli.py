@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "experiment": ("ifoadrc_ros.experiment", "run a gain-variation protocol on the stack, record, score"),
     "stack": ("ifoadrc_ros.stack", "run plant + controller nodes as processes (lockstep | realtime)"),
     "param": ("ifoadrc_ros.param", "ROS parameters of a node: list | get | set | describe"),
+    "observe": ("ifoadrc_ros.observe", "replay an extended state observer offline over a bag, estimates to CSV"),
 }
 
 

@@ -28,39 +28,19 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 
-from ifoadrc_core.simulation import Piecewise
-
-from . import topics
+from . import topics, transport
 from .cdr import JointStateCodec, parse_joint_state
 from ._node_parameters import declare_checked
 from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
-from .controller_params import CONTROLLER_SPECS, controller_config, servo_changes, stability_reason
+from .controller_params import (CONTROLLER_SPECS, check_speed, controller_config, reference_profile, servo_changes,
+                                speed_loop, stability_reason)
 
 __all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
 
 MEASUREMENT_NAMES = PMSM_MEASUREMENT
 _NS = 1_000_000_000
-
-
-def reference_profile(v: dict[str, Any]) -> Piecewise:
-    """The piecewise-constant reference; ``ValueError`` if it exceeds the rated speed (PMSM)."""
-    ref = Piecewise(tuple(v["reference.times_s"]), tuple(v["reference.values_rpm"]), float(v["reference.initial_rpm"]))
-    _check_speed(v, max((abs(x) for x in (ref.initial, *ref.values)), default=0.0), "reference.values_rpm")
-    return ref
-
-
-def _speed_loop(cfg):
-    """The ADRC part of a ServoConfig (PMSM) or the ADRCConfig itself (LTI)."""
-    return getattr(cfg, "speed_loop", cfg)
-
-
-def _check_speed(v: dict[str, Any], speed_rpm: float, name: str) -> None:
-    rated = float(v["motor.rated_speed_rpm"])
-    if v["plant"] == "pmsm" and not v["allow_over_rated_speed"] and abs(speed_rpm) > rated:
-        raise ValueError(f"{name} reaches {speed_rpm:g} r/min: it is out of range, |speed| must be <= the rated "
-                         f"speed {rated:g} r/min unless allow_over_rated_speed is true")
 
 
 class ControllerNode(Node):
@@ -92,14 +72,14 @@ class ControllerNode(Node):
         self._mcodec = JointStateCodec(self.host.in_names, self.host.frame)
         self._ccodec = JointStateCodec(self.host.out_names)
         self._ecodec: JointStateCodec | None = None
-        self._cmd_pub = self.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
-        self._est_pub = self.create_publisher(topics.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, topics.LOOP_QOS)
-        self._send_cmd = topics.raw_publisher(self._cmd_pub)
-        self._send_est = topics.raw_publisher(self._est_pub)
-        self._diag_pub = self.create_publisher(topics.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
-        self.create_subscription(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
-                                 topics.LOOP_QOS, raw=True)
-        self.create_subscription(topics.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
+        self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
+        self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
+        self._send_cmd = transport.raw_publisher(self._cmd_pub)
+        self._send_est = transport.raw_publisher(self._est_pub)
+        self._diag_pub = self.create_publisher(transport.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
+        self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
+                                 transport.LOOP_QOS, raw=True)
+        self.create_subscription(transport.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
         set_fifo_priority(self, self._values["realtime.priority"])  # the executor runs in this thread
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accept)
@@ -119,7 +99,7 @@ class ControllerNode(Node):
             ref = reference_profile(cand)
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        if cand["stability_check"] and _speed_loop(cfg) != _speed_loop(self._config):
+        if cand["stability_check"] and speed_loop(cfg) != speed_loop(self._config):
             try:
                 reason = stability_reason(cand, cfg)
             except (ValueError, np.linalg.LinAlgError) as exc:
@@ -148,7 +128,7 @@ class ControllerNode(Node):
         try:
             if not math.isfinite(msg.data):
                 raise ValueError(f"speed_ref={msg.data!r} is not allowed: it must be finite")
-            _check_speed(self._values, msg.data, "speed_ref")
+            check_speed(self._values, msg.data, "speed_ref")
         except ValueError as exc:
             self.get_logger().warning(f"ignored: {exc}")
             return
@@ -206,7 +186,7 @@ class ControllerNode(Node):
 
     def close(self) -> None:
         """Before the node goes: let every subscriber acknowledge the last messages."""
-        topics.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
+        transport.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
 
     def _publish_diagnostics(self) -> None:
         comp = sorted(self._compute_us)

@@ -13,6 +13,7 @@ import math
 from dataclasses import fields, replace
 from typing import Any, Mapping
 
+from ifoadrc_core.simulation import Piecewise
 from ifoadrc_core.controllers import CurrentLoopConfig
 from ifoadrc_core.motors import MOTOR_60ST_M00630C, PAPER_SCALING, SpeedLoopScaling, speed_loop_plant
 from ifoadrc_core.plants import PMSMParams
@@ -21,7 +22,7 @@ from ifoadrc_core.simulation import SECTION6, ServoConfig, section6_adrc_config
 from .parameters import Spec
 
 __all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
-           "servo_changes", "ALGORITHMS"]
+           "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 ALGORITHMS = ("io", "fo", "ifo")
 _M = MOTOR_60ST_M00630C
@@ -190,3 +191,45 @@ def servo_changes(old, new) -> dict[str, Any]:
         if getattr(old, name) != getattr(new, name):
             ch[name] = getattr(new, name)
     return ch
+
+
+def reference_profile(v: Mapping[str, Any]) -> Piecewise:
+    """The speed reference the ``reference.*`` parameters describe.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    Piecewise
+        ``reference.initial_rpm`` before ``reference.times_s[0]``, then ``reference.values_rpm``
+        (r/min; ``ValueError`` when it exceeds the rated speed of the PMSM).
+    """
+    ref = Piecewise(tuple(v["reference.times_s"]), tuple(v["reference.values_rpm"]), float(v["reference.initial_rpm"]))
+    check_speed(v, max((abs(x) for x in (ref.initial, *ref.values)), default=0.0), "reference.values_rpm")
+    return ref
+
+
+def speed_loop(cfg):
+    """The ADRC configuration of a ``ServoConfig`` (PMSM) or the ``ADRCConfig`` itself (LTI)."""
+    return getattr(cfg, "speed_loop", cfg)
+
+
+def check_speed(v: Mapping[str, Any], speed_rpm: float, name: str) -> None:
+    """``ValueError`` when ``speed_rpm`` (of parameter or topic ``name``) exceeds the rated speed.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (``motor.rated_speed_rpm``, ``allow_over_rated_speed``, ``plant``).
+    speed_rpm : float
+        Speed in r/min; only checked for the PMSM.
+    name : str
+        What the speed comes from, named in the error.
+    """
+    rated = float(v["motor.rated_speed_rpm"])
+    if v["plant"] == "pmsm" and not v["allow_over_rated_speed"] and abs(speed_rpm) > rated:
+        raise ValueError(f"{name} reaches {speed_rpm:g} r/min: it is out of range, |speed| must be <= the rated "
+                         f"speed {rated:g} r/min unless allow_over_rated_speed is true")

@@ -1,6 +1,6 @@
 """``ifoadrc param list|get|set|describe NODE [NAME [VALUE]]``: the standard parameter services.
 
-The stand-in for ``ros2 param`` (ros2cli is not installable here), built on the same
+The stand-in for ``ros2 param`` where ros2cli is not installed, built on the same
 rcl_interfaces services (``rclpy.parameter_client.AsyncParameterClient``), so a set has
 exactly the effect of ``ros2 param set``: the node's set-parameters callback accepts or rejects
 it, /parameter_events reports an accepted change. VALUE is parsed like ros2cli does (YAML,

@@ -82,6 +82,10 @@ def _num(v: float | None) -> str:
     return "-inf" if v is None else f"{v:g}"
 
 
+def _cell(v: float | None) -> str:
+    return str(v) if isinstance(v, int) and not isinstance(v, bool) else _num(v)
+
+
 def check_value(spec: Spec, value: Any) -> str | None:
     """Why ``value`` is not allowed for ``spec``.
 
@@ -153,6 +157,8 @@ def help_text(executable: str, summary: str, specs: Sequence[Spec]) -> str:
 def markdown_table(specs: Sequence[Spec]) -> str:
     """A Markdown table of parameters (name, type, default, unit, range or choices, live, meaning).
 
+    ``|`` inside a cell is escaped; "live" is "yes" for parameters a running node accepts.
+
     Parameters
     ----------
     specs : sequence of Spec
@@ -167,10 +173,11 @@ def markdown_table(specs: Sequence[Spec]) -> str:
             "|---|---|---|---|---|---|---|"]
     for s in specs:
         rng = ", ".join(s.choices) if s.choices else (
-            f"{_num(s.lo)} .. {_num(s.hi)}" if (s.lo is not None or s.hi is not None) else "")
+            f"{_cell(s.lo)} .. {_cell(s.hi)}" if (s.lo is not None or s.hi is not None) else "")
         default = f"{s.default:g}" if s.kind == "float" else repr(s.default)
-        rows.append(f"| `{s.name}` | {s.kind} | {default} | {s.unit} | {rng} | "
-                    f"{'no (restart)' if s.read_only else 'yes'} | {s.description} |")
+        cells = (f"`{s.name}`", s.kind, f"`{default}`", s.unit, rng, "no (restart)" if s.read_only else "yes",
+                 s.description)
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return "\n".join(rows)
 
 

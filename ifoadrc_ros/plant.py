@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from std_msgs.msg import Bool
 
-from . import topics
+from . import topics, transport
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
@@ -59,14 +59,14 @@ class PlantNode(Node, PlantPort):
         self._codec = JointStateCodec(self.host.out_names, self.host.frame)
         self._cmd_codecs: dict[tuple[str, ...], JointStateCodec] = {}
         self._data = b""
-        self._meas_pub = self.create_publisher(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
-                                               topics.LOOP_QOS)
-        self._send_meas = topics.raw_publisher(self._meas_pub)
-        self._clock_pub = self.create_publisher(topics.TOPIC_CLASS[topics.CLOCK], topics.CLOCK, topics.LOOP_QOS)
-        self._send_clock = topics.raw_publisher(self._clock_pub)
-        self._diag_pub = self.create_publisher(topics.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
-        self._cmd_sub = self.create_subscription(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND,
-                                                 self._on_command, topics.LOOP_QOS, raw=True)
+        self._meas_pub = self.create_publisher(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
+                                               transport.LOOP_QOS)
+        self._send_meas = transport.raw_publisher(self._meas_pub)
+        self._clock_pub = self.create_publisher(transport.TOPIC_CLASS[topics.CLOCK], topics.CLOCK, transport.LOOP_QOS)
+        self._send_clock = transport.raw_publisher(self._clock_pub)
+        self._diag_pub = self.create_publisher(transport.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
+        self._cmd_sub = self.create_subscription(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND,
+                                                 self._on_command, transport.LOOP_QOS, raw=True)
         self._ready = not v["start_on"]
         if v["start_on"]:
             latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -204,7 +204,7 @@ class PlantNode(Node, PlantPort):
         self.timing.finished = True
         if self._rt_thread is not None:
             self._rt_thread.join(timeout=2.0)
-        topics.flush([self._meas_pub, self._clock_pub], timeout_s=5.0)
+        transport.flush([self._meas_pub, self._clock_pub], timeout_s=5.0)
 
 
 SUMMARY = ("Plant simulator (PMSM, or the Section V LTI plant with plant:=lti): publishes 'measurement' and "

@@ -2,14 +2,14 @@
 recorder``).
 
 * Subscriptions are ``raw=True``: the CDR bytes delivered by the middleware are written as they
-  are (no decode/re-encode; ``serialize_message`` is never used, see DESIGN.md). Each message's
+  are (no decode/re-encode; ``serialize_message``, which can append stray bytes, is never used). Each message's
   log time is the rmw receive time, its publish time the source timestamp, its MCAP sequence the
   publisher's sequence number.
 * Drops are counted from gaps in each publisher's sequence numbers. The subscriptions are
   RELIABLE + KEEP_ALL by default (``queue_depth`` 0), so a recorder slower than a burst buffers
   instead of dropping.
-* No executor wakes up per message: rclpy's executors cost 100-400 us per wake-up on this host
-  (EventsExecutor is cheaper but cannot pass the message info, DESIGN.md). The subscriptions
+* No executor wakes up per message (an executor wake-up costs far more than a message; the
+  EventsExecutor is cheaper but cannot pass the message info). The subscriptions
   live on a second, hidden node that no executor spins; the main loop takes every queued
   message from their handles (``take_message``, with info) every ``poll_period_s`` and spins
   the ``recorder`` node (parameter services, snapshot clients) every 20 ms.
@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 from datetime import datetime
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.parameter_client import AsyncParameterClient
@@ -45,13 +44,12 @@ from ifoadrc_core.bags import (
     SNAPSHOT_TOPIC, BagError, BagWriter, QosProfile, encode_parameter_event)
 
 from ._bag_node import run_bag_node
-from .topics import TOPIC_TYPES
+from ._node_parameters import declare_checked
+from .bag_params import RECORDER_SPECS
 
-# Recorded by default: the stack's topics (ifoadrc_ros.topics; relative names resolve in the
-# recorder's namespace) with their types, so they are subscribed before the plant publishes.
-DEFAULT_TOPICS = tuple(f"{name}:{msgtype}" for name, msgtype in TOPIC_TYPES.items())
+__all__ = ["Recorder", "main", "message_class"]
+
 PARAMETER_EVENTS = "/parameter_events:rcl_interfaces/msg/ParameterEvent"
-DEFAULT_SNAPSHOT_NODES = ("plant", "controller")
 ROS_DISTRO = os.environ.get("ROS_DISTRO", "kilted")
 
 
@@ -91,7 +89,13 @@ class _Topic:
 
 
 class Recorder(Node):
-    """Record topics into a bag directory (parameters: see ``_declare``)."""
+    """Record topics into a bag directory (parameters: ``ifoadrc_ros.bag_params.RECORDER_SPECS``).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to ``rclpy.node.Node`` (e.g. ``parameter_overrides``).
+    """
 
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", **kwargs)
@@ -132,40 +136,11 @@ class Recorder(Node):
 
     # -- configuration -----------------------------------------------------------------------------
     def _declare(self) -> None:
-        def d(name, default, text, read_only=True, **ranges):
-            self.declare_parameter(name, default, ParameterDescriptor(
-                description=text, read_only=read_only, **ranges))
-
-        d("output", "", "bag directory to create (default bags/ifoadrc_<date-time>)")
-        d("topics", list(DEFAULT_TOPICS), "topics to record: 'name' (type from the graph) or "
-          "'name:pkg/msg/Type' (subscribed at once); relative names use the node's namespace")
-        d("all_topics", False, "also record every other topic that appears on the graph")
-        d("parameter_events", True, "also record /parameter_events (with the start snapshot, "
-          "the parameter history of the run)")
-        d("exclude", ["/rosout"], "topics never recorded")
-        d("snapshot_nodes", list(DEFAULT_SNAPSHOT_NODES),
-          "nodes whose parameters are snapshotted at start (relative names use the namespace)")
-        d("snapshot_timeout_s", 10.0, "give up the snapshot of a node not up after this (s)",
-          floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
-        d("compression", "zstd", "MCAP chunk compression: zstd, lz4 or none")
-        d("compression_level", 3, "zstd 1..22 / lz4 0..16",
-          integer_range=[IntegerRange(from_value=0, to_value=22, step=1)])
-        d("chunk_size_bytes", 1 << 20, "uncompressed size that closes a chunk (bytes)",
-          integer_range=[IntegerRange(from_value=1024, to_value=1 << 30, step=1)])
-        d("flush_period_s", 1.0, "longest time a message waits in the open chunk (s): the loss "
-          "bound after SIGKILL", floating_point_range=[
-              FloatingPointRange(from_value=0.01, to_value=3600.0)])
-        d("queue_depth", 0, "subscription history: 0 = KEEP_ALL (no drop while memory lasts), "
-          "n = KEEP_LAST n", integer_range=[IntegerRange(from_value=0, to_value=1 << 20, step=1)])
-        d("discovery_period_s", 0.2, "graph polling period for topic discovery (s)",
-          floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)])
-        d("ready_topics", ["measurement", "command", "estimates", "/clock"],
-          "~/ready (latched std_msgs/Bool) turns true once each of these has a matched "
-          "publisher: a lockstep plant can wait for it so nothing is sent before we match")
-        d("status_period_s", 5.0, "period of the progress log line (s); 0 = none",
-          floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)])
-        d("poll_period_s", 0.001, "sleep of the take loop when no message is queued (s)",
-          floating_point_range=[FloatingPointRange(from_value=1e-5, to_value=1.0)])
+        """Declare :data:`~ifoadrc_ros.bag_params.RECORDER_SPECS` (a refused value ends the node)."""
+        try:
+            declare_checked(self, RECORDER_SPECS, motor_file=False)
+        except ValueError as exc:
+            raise SystemExit(f"recorder: {exc}") from None
 
     def _parse_topics(self, entries: list[str]) -> dict[str, str | None]:
         wanted: dict[str, str | None] = {}

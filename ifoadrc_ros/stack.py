@@ -24,6 +24,7 @@ from typing import Any
 import yaml
 
 from .processes import ProcessGroup
+from .topics import recorder_topics
 
 __all__ = ["main", "build_parser", "node_commands"]
 
@@ -90,8 +91,6 @@ def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[
 
 
 def _write_params(args: argparse.Namespace, path: str) -> None:
-    from .topics import recorder_topics
-
     ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
     plant: dict[str, Any] = {"timing": args.timing} if args.timing else {}
     ctrl: dict[str, Any] = {}

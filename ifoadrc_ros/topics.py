@@ -1,6 +1,7 @@
 """Topics of the ROS stack: names, types and QoS (the contract between the nodes, the recorder,
-the replay node and the README).
+the replay node and the documentation).
 
+Free of rclpy (the message classes, QoS and fast publishing are in ``ifoadrc_ros.transport``).
 Relative names resolve in the stack's namespace (``ifoadrc stack --namespace NS``); ``/clock``
 and ``/diagnostics`` are global as in every ROS system. Only standard message packages are used.
 
@@ -35,15 +36,9 @@ in the unit its name ends with; ``velocity`` and ``effort`` are empty):
 """
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64
-
 __all__ = [
     "MEASUREMENT", "COMMAND", "SPEED_REF", "ESTIMATES", "CLOCK", "DIAGNOSTICS",
-    "TOPIC_TYPES", "TOPIC_CLASS", "LOOP_QOS", "recorder_topics", "raw_publisher", "flush",
+    "TOPIC_TYPES", "recorder_topics",
 ]
 
 MEASUREMENT = "measurement"
@@ -63,16 +58,6 @@ TOPIC_TYPES: dict[str, str] = {
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
-#: topic -> rclpy message class.
-TOPIC_CLASS = {MEASUREMENT: JointState, COMMAND: JointState, SPEED_REF: Float64, ESTIMATES: JointState,
-               CLOCK: Clock, DIAGNOSTICS: DiagnosticArray}
-
-#: QoS of the loop topics: reliable, volatile, keep last 5000. Lockstep has one message in flight
-#: between plant and controller; the depth is the backlog a slower extra subscriber (recorder,
-#: test collector) may fall behind before a reliable writer overwrites what it has not acknowledged.
-LOOP_QOS = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-
 
 def recorder_topics(namespace: str = "") -> list[str]:
     """``name:pkg/msg/Type`` entries of every stack topic, resolved in ``namespace``."""
@@ -82,28 +67,3 @@ def recorder_topics(namespace: str = "") -> list[str]:
         full = name if name.startswith("/") else f"{ns}/{name}"
         out.append(f"{full}:{msgtype}")
     return out
-
-
-def raw_publisher(publisher):
-    """``send(data: bytes)`` for a publisher: the rmw call itself, without ``Publisher.publish``'s
-    type dispatch and handle guard (about 10 µs per message here, 3.5 messages per lockstep tick).
-    Only for nodes whose publishers outlive their executor's spin (all nodes of this package)."""
-    handle = getattr(publisher, "handle", None)
-    send = getattr(handle, "publish_raw", None)
-    return send if callable(send) else publisher.publish
-
-
-def flush(publishers, timeout_s: float = 2.0) -> bool:
-    """Wait until every subscriber acknowledged what ``publishers`` sent (reliable QoS), at most
-    ``timeout_s`` in total: a node that exits right after its last message would otherwise take
-    the unacknowledged tail with it (a recorder or a slow subscriber would miss it)."""
-    import time
-
-    from rclpy.duration import Duration
-
-    deadline = time.monotonic() + timeout_s
-    ok = True
-    for pub in publishers:
-        left = max(0.0, deadline - time.monotonic())
-        ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
-    return ok

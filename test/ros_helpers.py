@@ -25,14 +25,14 @@ class Collector:
         import rclpy
         from rclpy.experimental import EventsExecutor
 
-        from ifoadrc_ros import topics
+        from ifoadrc_ros import transport
 
         if not rclpy.ok():
             rclpy.init(args=[])
         self.node = rclpy.create_node("test_collector")
         self.msgs: dict[str, list[bytes]] = {t: [] for t in topics_}
-        self.subs = [self.node.create_subscription(topics.TOPIC_CLASS[t], t, self.msgs[t].append, topics.LOOP_QOS,
-                                                   raw=True) for t in topics_]
+        self.subs = [self.node.create_subscription(transport.TOPIC_CLASS[t], t, self.msgs[t].append,
+                                                   transport.LOOP_QOS, raw=True) for t in topics_]
         self.executor = EventsExecutor()  # keeps up with three 2-3 kHz topics on a loaded box
         self.executor.add_node(self.node)
 

@@ -146,7 +146,7 @@ def test_drops_are_counted_from_sequence_gaps(procs, tmp_path):
 def test_stack_record_writes_a_self_describing_bag_of_the_real_nodes(procs, tmp_path):
     """``ifoadrc stack --record`` with a speed step: every plant step recorded, both parameter
     snapshots, exact accounting of what was sent before the recorder matched; and the observer
-    replayed offline over the recorded y and u (replay's observer mode, ESO built from the
+    replayed offline over the recorded y and u (``ifoadrc observe``, ESO built from the
     controller's snapshot) reproduces the controller's recorded estimates."""
     from ifoadrc_ros.controller_params import servo_config
     from ifoadrc_ros.topics import TOPIC_TYPES
@@ -190,6 +190,10 @@ def test_stack_record_writes_a_self_describing_bag_of_the_real_nodes(procs, tmp_
     assert np.abs(recorded).max() > 1.0  # the speed step excited the observer
     relative = np.abs(trace.estimates[:, :3] - recorded).max(axis=0) / np.abs(recorded).max(axis=0)
     assert np.all(relative < 1e-9), relative  # measured ~1e-12
+    from ifoadrc_ros.observe import main as observe
+
+    assert observe([str(out), "--out", str(tmp_path / "z.csv")]) == 0  # the same replay as a command
+    np.testing.assert_array_equal(np.loadtxt(tmp_path / "z.csv", delimiter=",", skiprows=1)[:, 3:], trace.estimates)
     from rosbags.highlevel import AnyReader
 
     with AnyReader([out]) as reader:

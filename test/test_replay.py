@@ -1,5 +1,5 @@
-"""Replay node: recorded timing (stated tolerance), fast mode, offset, filter, clock, loop,
-observer mode, bad input. The replayed topics are recorded by the recorder node and compared
+"""Replay node: recorded timing (stated tolerance), fast mode, offset, filter, clock, loop, bad
+input (the offline observer replay is ``ifoadrc observe``: test_observe.py). The replayed topics are recorded by the recorder node and compared
 with the source bag.
 
 Timing tolerance (stated), with the recorded spacing divided by ``rate``:
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from bags_helpers import procs, recorder_args, wait_for  # noqa: F401 (procs: fixture)
-from ifoadrc_core.bags import BagWriter, SignalRef, observer_replay, open_bag
+from ifoadrc_core.bags import BagWriter, open_bag
 from test_bags import float64, joint_state
 
 pytest.importorskip("rclpy")
@@ -121,48 +121,6 @@ def test_loop_replays_again(procs, tmp_path):
         assert "/clock" not in got.topics
     assert len(data) >= 2 * len(t)
     np.testing.assert_array_equal(data[: 2 * len(t)], np.tile(np.arange(len(t)), 2))
-
-
-def test_observer_mode_writes_the_core_estimates(procs, tmp_path):
-    n = 400
-    path = tmp_path / "obs"
-    rng = np.random.default_rng(3)
-    u = np.cumsum(rng.normal(0, 0.1, n))
-    y = np.cumsum(np.cumsum(u)) * 1e-4
-    with BagWriter(path) as bag:
-        ys = bag.add_topic("/plant/state", "sensor_msgs/msg/JointState")
-        us = bag.add_topic("/controller/u", "sensor_msgs/msg/JointState")
-        from test_bags import T, TS
-
-        for k in range(n):
-            for cid, name, value, dt in ((ys, "rotor", y[k], 0), (us, "u", u[k], 10)):
-                msg = T["sensor_msgs/msg/JointState"](
-                    header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
-                        sec=0, nanosec=k * 125_000), frame_id=""),
-                    name=[name], position=np.array([value]), velocity=np.zeros(0),
-                    effort=np.zeros(0))
-                bag.write(cid, 1_000_000 + k * 125_000 + dt,
-                          bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/JointState")))
-    csv = tmp_path / "estimates.csv"
-    rep = procs.start(*replay_args(path, "mode:=observer", "fast:=true", "observer.config:=parameters",
-                                   "observer.y_topic:=/plant/state", "observer.y_field:=position",
-                                   "observer.y_name:=rotor", "observer.u_topic:=/controller/u",
-                                   "observer.u_field:=position", "observer.u_index:=0",
-                                   "observer.omega_o_rad_s:=200.0", "observer.b0:=2.0",
-                                   f"observer.output:={csv}", wait=0), name="observer")
-    rep.wait(timeout=60)
-    assert rep.returncode == 0, procs.output(rep)
-    table = np.loadtxt(csv, delimiter=",", skiprows=1)
-    from ifoadrc_core.observers import ESOConfig
-
-    cfg = ESOConfig(kind="ifo", b0=2.0, ts_s=1.25e-4, omega_o_rad_s=200.0, gamma=0.9)
-    with open_bag(path) as bag:
-        trace = observer_replay(bag, cfg, SignalRef("/plant/state", "position", "rotor"),
-                                SignalRef("/controller/u", "position", index=0))
-    assert table.shape == (n, 3 + 4)
-    np.testing.assert_array_equal(table[:, 1], y) and np.testing.assert_array_equal(table[:, 2], u)
-    np.testing.assert_allclose(table[:, 3:], trace.estimates, rtol=1e-15, atol=0)
-    assert f"published {n} messages" in procs.output(rep)
 
 
 def test_bad_input_is_one_line(procs, tmp_path):

@@ -58,11 +58,11 @@ class FakeController:
     """Answers every measurement with u = (0, 30) V, except those of tick ``skip``."""
 
     def __init__(self, col: Collector, skip: int) -> None:
-        from ifoadrc_ros import topics
+        from ifoadrc_ros import topics, transport
         from ifoadrc_ros.cdr import JointStateCodec, parse_joint_state
 
         self.codec = JointStateCodec(("u_d_V", "u_q_V"))
-        self.pub = col.node.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
+        self.pub = col.node.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
         self.arrivals: dict[int, float] = {}
 
         def on_meas(data: bytes) -> None:
@@ -72,8 +72,8 @@ class FakeController:
             if k != skip:
                 self.pub.publish(self.codec.encode(sec, nsec, (0.0, 30.0)))
 
-        col.node.create_subscription(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, on_meas,
-                                     topics.LOOP_QOS, raw=True)
+        col.node.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, on_meas,
+                                     transport.LOOP_QOS, raw=True)
 
 
 def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
@@ -112,9 +112,9 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
 def test_lockstep_timeout_can_stop(ros_procs):
     col = Collector(("measurement",))
     try:
-        from ifoadrc_ros import topics
+        from ifoadrc_ros import topics, transport
 
-        col.node.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)  # never answers
+        col.node.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)  # never answers
         t0 = time.monotonic()
         plant = ros_procs.start("plant", node_cmd("plant", "-p", "lockstep.timeout_s:=0.5", "-p",
                                                   "lockstep.retransmit_s:=0.1", "-p", "lockstep.on_timeout:=stop"),
