@@ -24,7 +24,23 @@ __all__ = ["run_bag_node"]
 
 def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, threading.Event], None],
                  argv: Sequence[str] | None = None) -> int:
-    """Init, ``node = factory()``, ``work(node, executor, stop)``, then close/destroy/shutdown."""
+    """``main`` of a bag node: init, ``node = factory()``, ``work(node, executor, stop)``, then close, destroy, shut down.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the node (``SystemExit("<one line>")`` on bad input: printed, exit code 2).
+    work : callable
+        ``work(node, executor, stop)``: the node's loop, until ``stop`` (a ``threading.Event``
+        set by SIGINT/SIGTERM) is set or the work is done.
+    argv : sequence of str, optional
+        Command line (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        Exit code.
+    """
     rclpy.init(args=list(sys.argv if argv is None else argv),
                signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()

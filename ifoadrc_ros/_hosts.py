@@ -28,12 +28,33 @@ _VOLTAGE, _CURRENT, _LTI_U = ("u_d_V", "u_q_V"), ("i_d_A", "i_q_A"), ("u",)
 
 
 def command_names(plant: str, ideal_current_loop: bool = False) -> tuple[str, ...]:
+    """JointState names of the command a plant takes.
+
+    Parameters
+    ----------
+    plant : str
+        ``pmsm`` or ``lti``.
+    ideal_current_loop : bool, optional
+        PMSM commanded by currents instead of voltages.
+
+    Returns
+    -------
+    tuple of str
+        ``(u_d_V, u_q_V)``, ``(i_d_A, i_q_A)`` or ``(u,)``.
+    """
     if plant == "lti":
         return _LTI_U
     return _CURRENT if ideal_current_loop else _VOLTAGE
 
 
 class ServoHost:
+    """Controller side, PMSM: ``SpeedServo`` (speed loop + current loop) behind ``step(t_s, values, reference)``.
+
+    Parameters
+    ----------
+    config : ServoConfig
+    """
+
     frame = "pmsm"
     in_names = PMSM_MEASUREMENT
 
@@ -66,6 +87,13 @@ class ServoHost:
 
 
 class ADRCHost:
+    """Controller side, Section V LTI plant: ``ADRCController``, ``u = ctrl.step(r, y)`` every tick.
+
+    Parameters
+    ----------
+    config : ADRCConfig
+    """
+
     frame = "lti"
     in_names = LTI_MEASUREMENT
     out_names = _LTI_U
@@ -99,6 +127,18 @@ class ADRCHost:
 
 
 class PMSMPlantHost:
+    """Plant side: ``ifoadrc_core.plants.PMSM``; a ``None`` command disables the inverter.
+
+    Parameters
+    ----------
+    motor : PMSMParams
+    sensors : SensorParams
+    ts_s : float
+        Step in s.
+    **options
+        ``PMSM`` keywords (``load_torque``, ``computation_delay``, ``initial_speed_rpm``, ``integrator``).
+    """
+
     frame = "pmsm"
     out_names = PMSM_MEASUREMENT
 
@@ -136,6 +176,20 @@ class PMSMPlantHost:
 
 
 class LTIPlantHost:
+    """Plant side: the LTI plant b/(s^2 + a_1 s + a_0); a ``None`` command is u = 0.
+
+    Parameters
+    ----------
+    a : sequence of float
+        ``(a_0, a_1)``.
+    b : float
+        Gain.
+    ts_s : float
+        Step in s.
+    disturbance : float, optional
+        Input-side disturbance d added to y''.
+    """
+
     frame = "lti"
     out_names = LTI_MEASUREMENT
 

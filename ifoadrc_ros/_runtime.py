@@ -36,8 +36,18 @@ SPIN_SLICE_S = 0.2
 
 
 def make_executor(kind: str | None = None):
-    """``events`` (default; ``rclpy.experimental.EventsExecutor``) or ``single``
-    (``SingleThreadedExecutor``); the environment variable ``IFOADRC_EXECUTOR`` overrides."""
+    """The executor the nodes spin in.
+
+    Parameters
+    ----------
+    kind : str, optional
+        ``events`` (default; ``rclpy.experimental.EventsExecutor``) or ``single``
+        (``SingleThreadedExecutor``); the environment variable ``IFOADRC_EXECUTOR`` overrides.
+
+    Returns
+    -------
+    rclpy.executors.Executor
+    """
     kind = kind or os.environ.get("IFOADRC_EXECUTOR", "events")
     if kind not in EXECUTORS:
         raise ValueError(f"executor={kind!r} is not allowed: choose one of {', '.join(EXECUTORS)}")
@@ -51,23 +61,57 @@ def make_executor(kind: str | None = None):
 
 
 def wants_help(argv: Sequence[str]) -> bool:
-    """``-h``/``--help`` among the non-ROS arguments (those before ``--ros-args``)."""
+    """Whether ``-h``/``--help`` is among the non-ROS arguments (those before ``--ros-args``).
+
+    Parameters
+    ----------
+    argv : sequence of str
+        ``sys.argv`` of a node executable.
+
+    Returns
+    -------
+    bool
+    """
     from rclpy.utilities import remove_ros_args
 
     return any(a in ("-h", "--help") for a in remove_ros_args(list(argv))[1:])
 
 
 def request_stop(stop: Future, code: int = 0) -> None:
-    """Complete the stop future with an exit code (first request wins)."""
+    """Complete the stop future with an exit code (the first request wins).
+
+    Parameters
+    ----------
+    stop : rclpy.task.Future
+    code : int, optional
+        Exit code of the process.
+    """
     if not stop.done():
         stop.set_result(int(code))
 
 
 def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] | None = None,
               executor: str | None = None) -> int:
-    """Init rclpy with ``argv`` (ROS arguments included), build ``factory(stop)``'s nodes, spin
-    them in one executor until SIGINT/SIGTERM or ``request_stop(stop, code)``; return the code
-    (0 after a signal). Every node is destroyed and rclpy shut down on every path."""
+    """Run nodes in one executor until a signal or a stop request.
+
+    Init rclpy with ``argv`` (ROS arguments included), build ``factory(stop)``'s nodes, spin them
+    until SIGINT/SIGTERM or ``request_stop(stop, code)``; every node is closed, destroyed and
+    rclpy shut down on every path.
+
+    Parameters
+    ----------
+    factory : callable
+        ``factory(stop) -> nodes``.
+    argv : sequence of str, optional
+        Command line (default ``sys.argv``).
+    executor : str, optional
+        See :func:`make_executor`.
+
+    Returns
+    -------
+    int
+        The requested exit code (0 after a signal).
+    """
     args = list(sys.argv if argv is None else argv)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = Future()
@@ -106,7 +150,26 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
 
 
 def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[str] | None = None) -> int:
-    """``main`` of a node executable: ``--help`` lists the parameters, else run one node."""
+    """``main`` of a node executable: ``--help`` lists the parameters, else run one node.
+
+    Parameters
+    ----------
+    executable : str
+        Name after ``ros2 run ifoadrc_ros``.
+    summary : str
+        What the node does (for ``--help``).
+    specs : sequence of Spec
+        The node's parameter table (``motor_file`` is listed first).
+    node_class : type
+        ``node_class(stop)`` builds the node.
+    argv : sequence of str, optional
+        Command line (default ``sys.argv``).
+
+    Returns
+    -------
+    int
+        Exit code.
+    """
     args = list(sys.argv if argv is None else argv)
     if wants_help(args):
         print(help_text(executable, summary, (MOTOR_FILE, *specs)))
@@ -115,7 +178,24 @@ def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[s
 
 
 def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", message: str = "ok"):
-    """A ``/diagnostics`` DiagnosticArray with one status ``<node>: <what>`` (WARN with ``warn``)."""
+    """A ``/diagnostics`` DiagnosticArray with one status ``<node>: <what>``.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    what : str
+        Status name after the node's name.
+    values : dict
+        Key/value pairs (values converted with ``str``).
+    warn : str, optional
+        Non-empty: level WARN with this message.
+    message : str, optional
+        Message of an OK status.
+
+    Returns
+    -------
+    diagnostic_msgs.msg.DiagnosticArray
+    """
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     st = DiagnosticStatus(level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK, hardware_id="ifoadrc",
@@ -127,7 +207,15 @@ def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", mes
 
 
 def set_fifo_priority(node: Node, priority: int) -> None:
-    """SCHED_FIFO for the calling thread (0: leave the scheduling alone); a refusal is logged."""
+    """SCHED_FIFO for the calling thread; a refusal is logged, not raised.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Logs a refusal.
+    priority : int
+        1..99; 0 leaves the scheduling alone.
+    """
     if priority:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))

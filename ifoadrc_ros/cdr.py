@@ -68,9 +68,11 @@ class JointStateCodec:
         self._mid_end = 4 + 8 + len(self._mid)
 
     def encode(self, sec: int, nanosec: int, values: Sequence[float]) -> bytes:
+        """Serialize one message: stamp ``sec.nanosec``, ``position = values`` (one per name)."""
         return ENCAPSULATION + _STAMP.pack(sec, nanosec) + self._mid + self._values.pack(*values) + self._tail
 
     def decode(self, data: bytes) -> tuple[int, int, tuple[float, ...]] | None:
+        """``(sec, nanosec, values)`` of a message of this layout; None for any other layout."""
         if len(data) != self.size or data[12:self._mid_end] != self._mid or data[:2] != b"\x00\x01":
             return None
         sec, nanosec = _STAMP.unpack_from(data, 4)
@@ -78,8 +80,19 @@ class JointStateCodec:
 
 
 def parse_joint_state(data: bytes) -> tuple[int, int, str, list[str], list[float], list[float], list[float]]:
-    """Any little-endian CDR JointState -> ``(sec, nanosec, frame_id, name, position, velocity,
-    effort)``; ``ValueError`` on a malformed or big-endian buffer."""
+    """Decode any little-endian CDR ``sensor_msgs/JointState``.
+
+    Parameters
+    ----------
+    data : bytes
+        Serialized message, encapsulation header included.
+
+    Returns
+    -------
+    tuple
+        ``(sec, nanosec, frame_id, name, position, velocity, effort)``; ``ValueError`` on a
+        malformed or big-endian buffer.
+    """
     if len(data) < 16 or data[:2] != b"\x00\x01":
         raise ValueError(f"JointState buffer of {len(data)} bytes is not little-endian CDR")
     pos = 4
@@ -125,10 +138,33 @@ _CLOCK = struct.Struct("<4siI")
 
 
 def encode_clock(sec: int, nanosec: int) -> bytes:
-    """``rosgraph_msgs/Clock`` (a ``builtin_interfaces/Time``) as CDR bytes."""
+    """Serialize ``rosgraph_msgs/Clock``.
+
+    Parameters
+    ----------
+    sec, nanosec : int
+        The time (a ``builtin_interfaces/Time``).
+
+    Returns
+    -------
+    bytes
+        Little-endian CDR, encapsulation header included.
+    """
     return _CLOCK.pack(ENCAPSULATION, sec, nanosec)
 
 
 def decode_clock(data: bytes) -> tuple[int, int]:
+    """Deserialize ``rosgraph_msgs/Clock``.
+
+    Parameters
+    ----------
+    data : bytes
+        Bytes of :func:`encode_clock` (or any little-endian CDR Clock).
+
+    Returns
+    -------
+    tuple of int
+        ``(sec, nanosec)``.
+    """
     _, sec, nanosec = _CLOCK.unpack_from(data, 0)
     return sec, nanosec

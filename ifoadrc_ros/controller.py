@@ -44,6 +44,18 @@ _NS = 1_000_000_000
 
 
 class ControllerNode(Node):
+    """The controller node (see the module docstring).
+
+    Parameters
+    ----------
+    stop : rclpy.task.Future
+        Completed with the exit code when the node is done.
+    name : str, optional
+        Node name.
+    **kwargs
+        Passed to ``rclpy.node.Node`` (e.g. ``parameter_overrides``).
+    """
+
     def __init__(self, stop: Future, name: str = "controller", **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self._stop = stop
@@ -207,6 +219,7 @@ SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``ros2 run ifoadrc_ros controller [--ros-args -p NAME:=VALUE ...]``; ``--help`` lists the parameters."""
     return node_main("controller", SUMMARY, CONTROLLER_SPECS, ControllerNode, argv)
 
 

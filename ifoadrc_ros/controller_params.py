@@ -96,6 +96,18 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
 
 
 def nominal_motor(v: Mapping[str, Any]) -> PMSMParams:
+    """The controller's nominal motor model.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    PMSMParams
+        ``MOTOR_60ST_M00630C`` with the ``motor.*`` values.
+    """
     kw = {name: float(v[f"motor.{name}"]) for name, *_ in _MOTOR_FIELDS}
     return replace(_M, pole_pairs=int(v["motor.pole_pairs"]), **kw)
 
@@ -107,7 +119,19 @@ def _scaling(v: Mapping[str, Any]) -> SpeedLoopScaling:
 
 
 def servo_config(v: Mapping[str, Any]) -> ServoConfig:
-    """The ``ServoConfig`` the parameter values describe (``ValueError`` naming the field)."""
+    """The speed servo the parameter values describe (``plant=pmsm``).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Values of every parameter of :data:`CONTROLLER_SPECS`.
+
+    Returns
+    -------
+    ServoConfig
+        Speed loop (IO/FO/IFO-ADRC at ``rate_hz/speed_loop_divider``) and dq PI current loop at
+        ``rate_hz``; ``ValueError`` naming a bad field.
+    """
     motor, scaling = nominal_motor(v), _scaling(v)
     rate = float(v["rate_hz"])
     speed_rate = rate / int(v["speed_loop_divider"])
@@ -133,7 +157,17 @@ def servo_config(v: Mapping[str, Any]) -> ServoConfig:
 
 
 def lti_adrc_config(v: Mapping[str, Any]):
-    """``ADRCConfig`` of the Section V loop (plant=lti): ADRC at rate_hz, no output limit."""
+    """The ADRC of the Section V loop (``plant=lti``): every tick at ``rate_hz``, no output limit.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (``lti.a`` must have two entries).
+
+    Returns
+    -------
+    ADRCConfig
+    """
     a = tuple(float(x) for x in v["lti.a"])
     if len(a) != 2:
         raise ValueError(f"lti.a={list(a)!r} is out of range: the LTI plant is b/(s^2 + a_1 s + a_0), give (a_0, a_1)")
@@ -146,12 +180,39 @@ def lti_adrc_config(v: Mapping[str, Any]):
 
 
 def controller_config(v: Mapping[str, Any]):
-    """``ServoConfig`` (plant=pmsm) or ``ADRCConfig`` (plant=lti) of the parameter values."""
+    """What the controller node hosts.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    ServoConfig or ADRCConfig
+        :func:`servo_config` (``plant=pmsm``) or :func:`lti_adrc_config` (``plant=lti``).
+    """
     return lti_adrc_config(v) if v["plant"] == "lti" else servo_config(v)
 
 
 def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
-    """Why the speed loop of ``cfg`` is unstable with the nominal plant (None when stable)."""
+    """The exact discrete-time stability check of a configuration.
+
+    The eigenvalues of the implemented speed-loop controller's linear realization closed around
+    the ZOH of the nominal plant (`eq_45` for the PMSM speed loop).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (the nominal plant).
+    cfg : ServoConfig or ADRCConfig
+        The configuration of :func:`controller_config`.
+
+    Returns
+    -------
+    str or None
+        Why the loop is unstable (spectral radius >= 1); None when it is stable.
+    """
     from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
     from ifoadrc_core.controllers import ADRCController
 
@@ -172,9 +233,18 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
 
 
 def servo_changes(old, new) -> dict[str, Any]:
-    """Keyword changes that turn a ``SpeedServo`` configured with ``old`` into ``new``
-    (``SpeedServo.schedule``/``reconfigure`` names); for ``ADRCConfig`` the
-    ``ADRCController.reconfigure`` keywords."""
+    """Keyword changes that turn the hosted controller configured with ``old`` into ``new``.
+
+    Parameters
+    ----------
+    old, new : ServoConfig or ADRCConfig
+
+    Returns
+    -------
+    dict of str to Any
+        ``SpeedServo.schedule`` keywords (ServoConfig) or ``ADRCController.reconfigure`` keywords
+        (ADRCConfig); empty when nothing changes.
+    """
     ch: dict[str, Any] = {}
     if not isinstance(new, ServoConfig):
         if new != old:
@@ -213,7 +283,16 @@ def reference_profile(v: Mapping[str, Any]) -> Piecewise:
 
 
 def speed_loop(cfg):
-    """The ADRC configuration of a ``ServoConfig`` (PMSM) or the ``ADRCConfig`` itself (LTI)."""
+    """The ADRC configuration of a ``ServoConfig`` (PMSM) or the ``ADRCConfig`` itself (LTI).
+
+    Parameters
+    ----------
+    cfg : ServoConfig or ADRCConfig
+
+    Returns
+    -------
+    ADRCConfig
+    """
     return getattr(cfg, "speed_loop", cfg)
 
 

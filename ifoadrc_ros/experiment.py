@@ -82,9 +82,20 @@ class _Progress:
 
 
 def compare_rows(ros: list[dict[str, Any]], twin: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per-metric largest relative difference ``|a - b| / max(|b|, floor)`` (floors in
-    :data:`COMPARED`) between matching rows (same run); ``None`` metrics must match exactly
-    (both never settle, or both do). Equal: every difference <= 1e-6."""
+    """Compare the stack's score rows with the in-process twin's.
+
+    Parameters
+    ----------
+    ros, twin : list of dict
+        Score rows (one per run and step, with ``run`` and the :data:`COMPARED` metrics).
+
+    Returns
+    -------
+    dict
+        ``max_relative_difference`` per metric (``|a - b| / max(|b|, floor)``, floors in
+        :data:`COMPARED`) over matching rows, ``mismatches`` (one line each; a ``None`` metric must
+        be ``None`` on both sides) and the number of compared pairs. Equal: every difference <= 1e-6.
+    """
     by_run = {r["run"]: r for r in twin}
     worst: dict[str, float] = {m: 0.0 for m in COMPARED}
     mismatches: list[str] = []
@@ -129,6 +140,7 @@ def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ifoadrc experiment`` argument parser."""
     p = argparse.ArgumentParser(prog="ifoadrc experiment", description=__doc__.splitlines()[0])
     p.add_argument("protocol", type=Path, help="protocol YAML (e.g. config/experiment_section6.yaml)")
     p.add_argument("--out", type=Path, required=True, help="output directory (bags, tables, plots, results.json)")
@@ -144,6 +156,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
+    """Run ``ifoadrc experiment``.
+
+    Parameters
+    ----------
+    argv : list of str
+        Arguments after ``experiment``.
+
+    Returns
+    -------
+    int
+        0 all runs scored and equal to the twin; 1 a run failed or differs; 2 invalid protocol or usage.
+    """
     args = build_parser().parse_args(argv)
     try:
         protocol = load_protocol(args.protocol)

@@ -120,7 +120,18 @@ def _signal(args: argparse.Namespace, sig: str, auto_scale: float) -> SignalRef:
 
 
 def main(argv: list[str]) -> int:
-    """Run the command; returns the exit code."""
+    """Run ``ifoadrc observe``.
+
+    Parameters
+    ----------
+    argv : list of str
+        Arguments after ``observe``.
+
+    Returns
+    -------
+    int
+        0 done; 2 bad bag, signal or option (one line on stderr).
+    """
     args = build_parser().parse_args(argv)
     try:
         with open_bag(args.bag) as bag:

@@ -156,6 +156,7 @@ def _describe_text(d) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ifoadrc param`` argument parser."""
     p = argparse.ArgumentParser(prog="ifoadrc param", description="ROS parameters of a running node "
                                 "(rcl_interfaces services; same effect as ros2 param)")
     p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node's services (default 5)")
@@ -178,6 +179,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
+    """Run ``ifoadrc param list|get|set|describe``.
+
+    Parameters
+    ----------
+    argv : list of str
+        Arguments after ``param``.
+
+    Returns
+    -------
+    int
+        0 success; 1 rejected set, unknown parameter or node not reachable.
+    """
     args = build_parser().parse_args(argv)
     try:
         with ParamClient(timeout_s=args.timeout) as pc:

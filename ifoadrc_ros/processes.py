@@ -20,7 +20,17 @@ __all__ = ["Child", "ProcessGroup", "ros_test_env", "pid_alive"]
 
 
 def pid_alive(pid: int) -> bool:
-    """True while ``pid`` exists and is not a zombie."""
+    """Whether a process exists.
+
+    Parameters
+    ----------
+    pid : int
+
+    Returns
+    -------
+    bool
+        True while ``pid`` exists and is not a zombie.
+    """
     try:
         with open(f"/proc/{pid}/stat") as f:
             return f.read().rsplit(")", 1)[1].split()[0] != "Z"
@@ -47,6 +57,19 @@ def _die_with_parent() -> None:  # runs in the child before exec (Linux)
 
 @dataclass
 class Child:
+    """A started child process.
+
+    Attributes
+    ----------
+    name : str
+        Name given to :meth:`ProcessGroup.start`.
+    argv : list of str
+        Command line.
+    popen : subprocess.Popen
+    own_group : bool
+        True when the child leads its own process group (signals reach its descendants).
+    """
+
     name: str
     argv: list[str]
     popen: subprocess.Popen
@@ -128,7 +151,19 @@ class ProcessGroup:
 
 
 def ros_test_env(domain_id: int, base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment of an isolated ROS graph: its own domain id, discovery on localhost only."""
+    """Environment of an isolated ROS graph: its own domain id, discovery on localhost only.
+
+    Parameters
+    ----------
+    domain_id : int
+        ``ROS_DOMAIN_ID``.
+    base : mapping of str to str, optional
+        Environment to start from (default ``os.environ``).
+
+    Returns
+    -------
+    dict of str to str
+    """
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(int(domain_id))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

@@ -58,7 +58,18 @@ def _never_called(_msg) -> None:
 
 
 def message_class(msgtype: str):
-    """The rclpy message class of ``pkg/msg/Name``."""
+    """The rclpy message class of a type name.
+
+    Parameters
+    ----------
+    msgtype : str
+        ``pkg/msg/Name``.
+
+    Returns
+    -------
+    type
+        The class (``ImportError`` / ``AttributeError`` when not installed).
+    """
     package, kind, name = msgtype.split("/")
     return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
@@ -339,7 +350,7 @@ class Recorder(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``ros2 run ifoadrc_ros recorder [--ros-args -p output:=DIR ...]``."""
+    """``ros2 run ifoadrc_ros recorder [--ros-args -p output:=DIR ...]``; returns the exit code."""
     return run_bag_node(Recorder, lambda node, executor, stop: node.run(executor, stop), argv)
 
 

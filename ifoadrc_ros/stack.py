@@ -33,6 +33,7 @@ NODE_MODULES = {"plant": "ifoadrc_ros.plant", "controller": "ifoadrc_ros.control
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ifoadrc stack`` argument parser."""
     p = argparse.ArgumentParser(prog="ifoadrc stack", description=(
         "Start the plant and controller nodes (separate processes) and run until --duration of "
         "simulated time has passed or SIGINT/SIGTERM."))
@@ -74,7 +75,20 @@ def _pairs(items: list[str], flag: str) -> dict[str, Any]:
 
 
 def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[str]]:
-    """name -> argv of every process to start."""
+    """The command line of every process the stack starts.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``ifoadrc stack`` arguments.
+    params_path : str
+        The generated parameter file (passed after the user's ``--params-file`` files, so it wins).
+
+    Returns
+    -------
+    dict of str to list of str
+        Node name -> argv (the recorder first when recording).
+    """
     ros = ["--ros-args"]
     ns = args.namespace.strip("/")
     if ns:
@@ -111,6 +125,18 @@ def _write_params(args: argparse.Namespace, path: str) -> None:
 
 
 def main(argv: list[str]) -> int:
+    """Run ``ifoadrc stack``.
+
+    Parameters
+    ----------
+    argv : list of str
+        Arguments after ``stack``.
+
+    Returns
+    -------
+    int
+        0 when every node ended cleanly, else the first non-zero exit code of a node.
+    """
     args = build_parser().parse_args(argv)
     for f in args.params_file:
         if not Path(f).is_file():

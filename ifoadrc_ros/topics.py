@@ -60,7 +60,18 @@ TOPIC_TYPES: dict[str, str] = {
 
 
 def recorder_topics(namespace: str = "") -> list[str]:
-    """``name:pkg/msg/Type`` entries of every stack topic, resolved in ``namespace``."""
+    """The recorder's ``topics`` entries for a stack.
+
+    Parameters
+    ----------
+    namespace : str, optional
+        Namespace of the stack (relative topic names resolve in it).
+
+    Returns
+    -------
+    list of str
+        ``name:pkg/msg/Type`` of every stack topic.
+    """
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     out = []
     for name, msgtype in TOPIC_TYPES.items():
