@@ -19,12 +19,16 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from ._runtime import wants_help
+from .parameters import Spec, help_text
+
 __all__ = ["run_bag_node"]
 
 
 def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, threading.Event], None],
-                 argv: Sequence[str] | None = None) -> int:
-    """``main`` of a bag node: init, ``node = factory()``, ``work(node, executor, stop)``, then close, destroy, shut down.
+                 argv: Sequence[str] | None = None, usage: tuple[str, str, Sequence[Spec]] | None = None) -> int:
+    """``main`` of a bag node: init, ``node = factory()``, ``work(node, executor, stop)``, then close, destroy,
+    shut down.
 
     Parameters
     ----------
@@ -35,14 +39,19 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, thre
         set by SIGINT/SIGTERM) is set or the work is done.
     argv : sequence of str, optional
         Command line (default ``sys.argv``).
+    usage : tuple, optional
+        ``(executable, summary, specs)``: ``-h``/``--help`` prints the parameters instead of running.
 
     Returns
     -------
     int
         Exit code.
     """
-    rclpy.init(args=list(sys.argv if argv is None else argv),
-               signal_handler_options=SignalHandlerOptions.NO)
+    args = list(sys.argv if argv is None else argv)
+    if usage is not None and wants_help(args):
+        print(help_text(*usage))
+        return 0
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set())
                 for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -16,6 +16,9 @@ run gets a fresh stack; see ``ifoadrc_ros.experiment`` for the cost of that choi
 """
 from __future__ import annotations
 
+import os
+import re
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -23,11 +26,16 @@ from pathlib import Path
 from typing import Any, Callable
 
 import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import ParameterEvent
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 
 from ifoadrc_core.protocol import Protocol, RunSpec
 
 from ._experiment_twin import controller_start_values, load_parameter, plant_start_values, tick_of
 from .controller_params import CONTROLLER_SPECS
+from .param import ParamClient
 from .plant_params import PLANT_SPECS
 from .processes import ProcessGroup, pid_alive
 
@@ -72,7 +80,17 @@ def _nest(flat: dict[str, Any]) -> dict[str, Any]:
 
 
 def startup_parameters(protocol: Protocol) -> dict[str, Any]:
-    """The ROS parameter file of a run: only what differs from the nodes' defaults."""
+    """The ROS parameter file of a run: only what differs from the nodes' defaults.
+
+    Parameters
+    ----------
+    protocol : Protocol
+
+    Returns
+    -------
+    dict
+        ``{"/**/controller": {"ros__parameters": ...}, "/**/plant": ..., "/**/recorder": ...}``.
+    """
     c_def = {s.name: s.default for s in CONTROLLER_SPECS}
     p_def = {s.name: s.default for s in PLANT_SPECS}
     ctrl = {k: v for k, v in controller_start_values(protocol).items() if c_def.get(k) != v or k.startswith("reference.")}
@@ -89,10 +107,6 @@ _STACK_GRACE_S = 5.0
 def _kill_leftovers(stack_log: Path) -> None:
     """SIGKILL the process group of every node the stack reported starting that is still
     alive (the stack normally leaves none; this covers a stack killed mid-shutdown)."""
-    import os
-    import re
-    import signal
-
     try:
         pids = [int(p) for p in re.findall(r"started \w+ \(pid (\d+)\)", stack_log.read_text(errors="replace"))]
     except OSError:
@@ -122,8 +136,6 @@ def _snapshots_written(logs: Path) -> bool:
 
 def _stack_report(logs: Path) -> str:
     """``"; the stack reported: <node> exited with code N"`` from the stack's log, or ""."""
-    import re
-
     try:
         text = (logs / "stack.log").read_text(errors="replace")
     except OSError:
@@ -134,8 +146,6 @@ def _stack_report(logs: Path) -> str:
 
 def _plant_rate(log: Path) -> float:
     """Steps/s of the lockstep loop from the plant's closing log line (0 if absent)."""
-    import re
-
     try:
         text = log.read_text(errors="replace")
     except OSError:
@@ -149,11 +159,6 @@ class StackSession:
     listeners. One per experiment; ``run`` starts and finishes one stack."""
 
     def __init__(self, timeout_s: float = 30.0) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rcl_interfaces.msg import ParameterEvent
-
-        from .param import ParamClient
-
         self.pc = ParamClient(timeout_s=timeout_s, name="ifoadrc_experiment")
         self.timeout_s = timeout_s
         self.node = self.pc.node
@@ -206,8 +211,6 @@ class StackSession:
 
     def _plant_paused(self) -> bool:
         """Non-blocking poll of the plant's ``paused`` parameter (False while it is not up)."""
-        from rclpy.parameter_client import AsyncParameterClient
-
         if self._plant_client is None:
             self._plant_client = AsyncParameterClient(self.node, "/plant")
         if not self._plant_client.services_are_ready():
@@ -227,9 +230,6 @@ class StackSession:
         """One atomic set through the node's parameter services (as ``ifoadrc param set``);
         fails at once when the stack exits meanwhile. The values carry their ROS types
         already (floats for double parameters)."""
-        from rclpy.parameter import Parameter
-        from rclpy.parameter_client import AsyncParameterClient
-
         client = self._clients.get(node)
         if client is None:
             client = self._clients[node] = AsyncParameterClient(self.node, node)

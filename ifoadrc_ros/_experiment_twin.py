@@ -25,12 +25,33 @@ __all__ = ["controller_start_values", "plant_start_values", "twin_run", "tick_of
 
 
 def tick_of(protocol: Protocol, t_s: float) -> int:
-    """The plant tick at which an event at ``t_s`` happens (the plant holds at round(t/ts))."""
+    """The plant tick at which an event at ``t_s`` happens (the plant holds at round(t/ts)).
+
+    Parameters
+    ----------
+    protocol : Protocol
+    t_s : float
+        Simulation time in s.
+
+    Returns
+    -------
+    int
+    """
     return int(round(t_s * protocol.rate_hz))
 
 
 def load_parameter(protocol: Protocol) -> str:
-    """The live plant parameter a load step sets."""
+    """The live plant parameter a load step sets.
+
+    Parameters
+    ----------
+    protocol : Protocol
+
+    Returns
+    -------
+    str
+        ``lti.disturbance`` (LTI plant) or ``load_torque_N_m`` (PMSM).
+    """
     return "lti.disturbance" if protocol.plant == "lti" else "load_torque_N_m"
 
 
@@ -62,9 +83,20 @@ def _values(protocol: Protocol, specs, given: dict[str, Any], section: str, node
 
 
 def controller_start_values(protocol: Protocol) -> dict[str, Any]:
-    """Every controller parameter at start-up: the node's defaults, the plant kind and rate, the
-    nominal LTI model (default: the plant's), the protocol's ``controller`` entries and the
-    reference profile (``ValueError`` naming the file and the field)."""
+    """Every controller parameter at start-up.
+
+    The node's defaults, the plant kind and rate, the nominal LTI model (default: the plant's),
+    the protocol's ``controller`` entries and the reference profile.
+
+    Parameters
+    ----------
+    protocol : Protocol
+
+    Returns
+    -------
+    dict of str to Any
+        ``ValueError`` naming the file and the field of a value the node would refuse.
+    """
     given: dict[str, tuple[str, Any]] = {"plant": ("plant", protocol.plant), "rate_hz": ("rate_hz", protocol.rate_hz)}
     if protocol.plant == "lti":
         for name in ("lti.a", "lti.b"):
@@ -78,8 +110,19 @@ def controller_start_values(protocol: Protocol) -> dict[str, Any]:
 
 
 def plant_start_values(protocol: Protocol) -> dict[str, Any]:
-    """Every plant-node parameter at start-up: defaults, the plant kind and rate, the protocol's
-    ``plant_params`` and the initial load."""
+    """Every plant-node parameter at start-up.
+
+    Defaults, the plant kind and rate, the protocol's ``plant_params`` and the initial load.
+
+    Parameters
+    ----------
+    protocol : Protocol
+
+    Returns
+    -------
+    dict of str to Any
+        ``ValueError`` naming the file and the field of a value the node would refuse.
+    """
     given: dict[str, tuple[str, Any]] = {"plant": ("plant", protocol.plant), "rate_hz": ("rate_hz", protocol.rate_hz)}
     given.update({k: ("plant_params", v) for k, v in protocol.plant_params.items()})
     given[load_parameter(protocol)] = ("load", protocol.load.initial)
@@ -87,7 +130,18 @@ def plant_start_values(protocol: Protocol) -> dict[str, Any]:
 
 
 def twin_run(protocol: Protocol, run: RunSpec) -> Run:
-    """The in-process :class:`~ifoadrc_core.scoring.Run` of one protocol run."""
+    """The in-process run of one protocol run: what the nodes would compute, on ``simulate``.
+
+    Parameters
+    ----------
+    protocol : Protocol
+    run : RunSpec
+        The algorithm and gains set live at t = 0.
+
+    Returns
+    -------
+    ifoadrc_core.scoring.Run
+    """
     from ifoadrc_core.plants import PMSM, LTIPlant, LTIPlantParams
     from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, ParameterChange, Piecewise, SpeedServo, simulate
 

@@ -22,9 +22,13 @@ import sys
 from typing import Callable, Sequence
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
 
 from .parameters import MOTOR_FILE, help_text
 
@@ -51,13 +55,7 @@ def make_executor(kind: str | None = None):
     kind = kind or os.environ.get("IFOADRC_EXECUTOR", "events")
     if kind not in EXECUTORS:
         raise ValueError(f"executor={kind!r} is not allowed: choose one of {', '.join(EXECUTORS)}")
-    if kind == "events":
-        from rclpy.experimental import EventsExecutor
-
-        return EventsExecutor()
-    from rclpy.executors import SingleThreadedExecutor
-
-    return SingleThreadedExecutor()
+    return EventsExecutor() if kind == "events" else SingleThreadedExecutor()
 
 
 def wants_help(argv: Sequence[str]) -> bool:
@@ -72,8 +70,6 @@ def wants_help(argv: Sequence[str]) -> bool:
     -------
     bool
     """
-    from rclpy.utilities import remove_ros_args
-
     return any(a in ("-h", "--help") for a in remove_ros_args(list(argv))[1:])
 
 
@@ -196,8 +192,6 @@ def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", mes
     -------
     diagnostic_msgs.msg.DiagnosticArray
     """
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
     st = DiagnosticStatus(level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK, hardware_id="ifoadrc",
                           name=f"{node.get_fully_qualified_name()}: {what}", message=warn or message)
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

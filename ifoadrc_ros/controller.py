@@ -25,6 +25,7 @@ from collections import deque
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -101,8 +102,6 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-
         cand, reason = candidate(self._specs, self._values, params)
         if reason:
             return SetParametersResult(successful=False, reason=reason)

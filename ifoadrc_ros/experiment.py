@@ -219,7 +219,7 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
     t_start = time.monotonic()
     try:
         if not args.in_process:
-            from ._experiment_stack import RunFailed, StackSession
+            from ._experiment_stack import RunFailed, StackSession  # rclpy: not for --in-process
 
             session = StackSession(timeout_s=args.timeout)
         for run in runs:

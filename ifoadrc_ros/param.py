@@ -13,8 +13,11 @@ not reachable within ``--timeout`` (one line on stderr); 2 usage.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Any, Iterable
+
+import yaml
 
 __all__ = ["main", "ParamClient", "ParamError"]
 
@@ -34,14 +37,12 @@ class ParamClient:
     """
 
     def __init__(self, timeout_s: float = 5.0, name: str = "ifoadrc_param") -> None:
-        import rclpy
+        import rclpy  # rclpy on use only: `ifoadrc param --help` runs without ROS
         from rclpy.executors import SingleThreadedExecutor
 
         self._own = not rclpy.ok()
         if self._own:
             rclpy.init(args=[])
-        import os
-
         self.node = rclpy.create_node(f"{name}_{os.getpid()}")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -55,7 +56,8 @@ class ParamClient:
         self.close()
 
     def close(self) -> None:
-        import rclpy
+        """Destroy the client node (and shut rclpy down if this client started it)."""
+        import rclpy  # rclpy on use only
 
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
@@ -63,7 +65,7 @@ class ParamClient:
             rclpy.try_shutdown()
 
     def _client(self, node_name: str):
-        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.parameter_client import AsyncParameterClient  # rclpy on use only
 
         c = self._clients.get(node_name)
         if c is None:
@@ -90,7 +92,7 @@ class ParamClient:
         return list(res.descriptors)
 
     def get(self, node_name: str, names: list[str]) -> dict[str, Any]:
-        from rclpy.parameter import parameter_value_to_python
+        from rclpy.parameter import parameter_value_to_python  # rclpy on use only
 
         known = set(self.list(node_name))
         missing = [n for n in names if n not in known]
@@ -101,7 +103,7 @@ class ParamClient:
 
     def set(self, node_name: str, values: dict[str, Any]) -> tuple[bool, str]:
         """Set all ``values`` in one request (atomically); -> (accepted, reason)."""
-        from rcl_interfaces.msg import Parameter as ParameterMsg
+        from rcl_interfaces.msg import Parameter as ParameterMsg  # ROS on use only
         from rcl_interfaces.msg import ParameterType
         from rclpy.parameter import get_parameter_value
 
@@ -126,8 +128,6 @@ class ParamClient:
 
 
 def _yaml(value: Any) -> str:
-    import yaml
-
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
 
 
@@ -217,7 +217,5 @@ def main(argv: list[str]) -> int:
         print(f"ifoadrc param: {exc}", file=sys.stderr)
         return 1
     except BrokenPipeError:  # output piped into head & co.: no traceback at exit
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0

@@ -9,6 +9,7 @@ waits, then SIGTERM, then SIGKILL to each child still alive: nothing is left beh
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -48,8 +49,6 @@ def _reset_signals() -> None:  # runs in the child before exec
 def _die_with_parent() -> None:  # runs in the child before exec (Linux)
     _reset_signals()
     try:
-        import ctypes
-
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass

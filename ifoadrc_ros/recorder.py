@@ -349,9 +349,14 @@ class Recorder(Node):
                 "recorder matched their publisher")
 
 
+SUMMARY = ("Record topics as received (raw CDR bytes, no re-encoding) into a rosbag2 MCAP bag, with a parameter "
+           "snapshot of the stack's nodes; finalized on SIGINT/SIGTERM.")
+
+
 def main(argv: list[str] | None = None) -> int:
     """``ros2 run ifoadrc_ros recorder [--ros-args -p output:=DIR ...]``; returns the exit code."""
-    return run_bag_node(Recorder, lambda node, executor, stop: node.run(executor, stop), argv)
+    return run_bag_node(Recorder, lambda node, executor, stop: node.run(executor, stop), argv,
+                        usage=("recorder", SUMMARY, RECORDER_SPECS))
 
 
 if __name__ == "__main__":

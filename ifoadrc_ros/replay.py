@@ -184,9 +184,13 @@ def _play(node: Replay, executor, stop) -> None:
             executor.spin_once(timeout_sec=0.2)
 
 
+SUMMARY = ("Play a bag back: the recorded CDR bytes of every selected topic with the recorded timing (or as fast "
+           "as possible), /clock recorded or generated. The offline observer replay is 'ifoadrc observe BAG'.")
+
+
 def main(argv: list[str] | None = None) -> int:
     """``ros2 run ifoadrc_ros replay --ros-args -p bag:=DIR [-p rate:=2.0 ...]``."""
-    return run_bag_node(Replay, _play, argv)
+    return run_bag_node(Replay, _play, argv, usage=("replay", SUMMARY, REPLAY_SPECS))
 
 
 if __name__ == "__main__":

@@ -65,7 +65,7 @@ def test_launchers_match_node_executables():
         assert importlib.util.find_spec(module) is not None, f"{module} does not exist"
 
 
-@pytest.mark.parametrize("exe", ["plant", "controller"])
+@pytest.mark.parametrize("exe", ["plant", "controller", "recorder", "replay"])
 def test_ros2_run_resolution_runs_the_node(exe, monkeypatch):
     """ros2run: prefix from the ament index, then the executable file in lib/<package>."""
     ament = pytest.importorskip("ament_index_python.packages")

@@ -103,7 +103,7 @@ def test_timing_module_is_free_of_rclpy():
     import subprocess
 
     code = ("import sys, ifoadrc_ros.timing, ifoadrc_ros.plant_params, ifoadrc_ros.controller_params, "
-            "ifoadrc_ros.parameters, ifoadrc_ros._experiment_twin; "
+            "ifoadrc_ros.parameters, ifoadrc_ros.tables, ifoadrc_ros.observe, ifoadrc_ros.experiment; "
             "sys.exit(any(m.split('.')[0] in ('rclpy', 'rcl_interfaces') for m in sys.modules))")
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
 
