@@ -48,6 +48,7 @@ def test_observe_command_writes_the_core_estimates(tmp_path, capsys):
                                 SignalRef("/controller/u", "position", index=0))
     assert table.shape == (n, 3 + 4)
     np.testing.assert_array_equal(table[:, 1], y) and np.testing.assert_array_equal(table[:, 2], u)
+    # the command runs observer_replay itself: one code path; rtol 1e-15 only for the CSV text round trip
     np.testing.assert_allclose(table[:, 3:], trace.estimates, rtol=1e-15, atol=0)
 
 

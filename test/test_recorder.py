@@ -190,13 +190,13 @@ def test_stack_record_writes_a_self_describing_bag_of_the_real_nodes(procs, tmp_
     assert np.abs(recorded).max() > 1.0  # the speed step excited the observer
     relative = np.abs(trace.estimates[:, :3] - recorded).max(axis=0) / np.abs(recorded).max(axis=0)
     assert np.all(relative < 1e-9), relative  # measured ~1e-12
-    from ifoadrc_ros.observe import main as observe
-
-    assert observe([str(out), "--out", str(tmp_path / "z.csv")]) == 0  # the same replay as a command
-    np.testing.assert_array_equal(np.loadtxt(tmp_path / "z.csv", delimiter=",", skiprows=1)[:, 3:], trace.estimates)
     from rosbags.highlevel import AnyReader
 
     with AnyReader([out]) as reader:
         assert reader.message_count == bag.message_count
         for conn, _, data in reader.messages():
             reader.deserialize(data, conn.msgtype)
+    from ifoadrc_ros.observe import main as observe
+
+    assert observe([str(out), "--out", str(tmp_path / "z.csv")]) == 0  # the same replay as a command
+    np.testing.assert_array_equal(np.loadtxt(tmp_path / "z.csv", delimiter=",", skiprows=1)[:, 3:], trace.estimates)
