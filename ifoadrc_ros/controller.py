@@ -1,6 +1,6 @@
 """``controller`` node: the speed servo (IO/FO/IFO-ADRC speed loop + dq PI current loop).
 
-Hosts ``ifoadrc_core.controllers.SpeedServo`` (with ``plant:=lti``: ``ADRCController`` of the
+Hosts ``ifoadrc_core.simulation.SpeedServo`` (with ``plant:=lti``: ``ADRCController`` of the
 Section V loop, ``u = ctrl.step(r, y)`` every tick); per measurement it does exactly what one tick of
 the in-process engine does, ``command = servo.step(measurement, reference(t_k))``, and answers
 with the command stamped like the measurement (t_k = k·ts recovered from the stamp, so the
@@ -11,7 +11,7 @@ Topics (see ``ifoadrc_ros.topics``): subscribes ``measurement`` (JointState, raw
 ``speed_ref`` (Float64, r/min: from its arrival on it replaces the reference profile);
 publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz).
 
-Parameters: ``ifoadrc_ros._servo_params.CONTROLLER_SPECS``. One set-parameters callback
+Parameters: ``ifoadrc_ros.controller_params.CONTROLLER_SPECS``. One set-parameters callback
 validates the whole set (ranges, choices, the core configuration's own rules and the exact
 discrete-time stability check); an accepted set is handed to ``SpeedServo.schedule`` and takes
 effect at the start of the next step (the log line names that tick).
@@ -25,18 +25,18 @@ from collections import deque
 from typing import Any
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.task import Future
 
-from ifoadrc_core.simulation import Piecewise
-from ifoadrc_core.validation import check_rated_speed
-
-from . import topics
-from ._cdr import JointStateCodec, parse_joint_state
-from ._parameters import candidate, declare_checked
+from . import topics, transport
+from .cdr import JointStateCodec, parse_joint_state
+from ._node_parameters import declare_checked
+from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
-from ._servo_params import CONTROLLER_SPECS, controller_config, servo_changes, stability_reason
+from .controller_params import (CONTROLLER_SPECS, check_speed, controller_config, reference_profile, servo_changes,
+                                speed_loop, stability_reason)
 
 __all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
 
@@ -44,24 +44,19 @@ MEASUREMENT_NAMES = PMSM_MEASUREMENT
 _NS = 1_000_000_000
 
 
-def reference_profile(v: dict[str, Any]) -> Piecewise:
-    """The piecewise-constant reference; ``ValueError`` if it exceeds the rated speed (PMSM)."""
-    ref = Piecewise(tuple(v["reference.times_s"]), tuple(v["reference.values_rpm"]), float(v["reference.initial_rpm"]))
-    _check_speed(v, max((abs(x) for x in (ref.initial, *ref.values)), default=0.0), "reference.values_rpm")
-    return ref
-
-
-def _speed_loop(cfg):
-    """The ADRC part of a ServoConfig (PMSM) or the ADRCConfig itself (LTI)."""
-    return getattr(cfg, "speed_loop", cfg)
-
-
-def _check_speed(v: dict[str, Any], speed_rpm: float, name: str) -> None:
-    if v["plant"] == "pmsm":
-        check_rated_speed(name, speed_rpm, float(v["motor.rated_speed_rpm"]), bool(v["allow_over_rated_speed"]))
-
-
 class ControllerNode(Node):
+    """The controller node (see the module docstring).
+
+    Parameters
+    ----------
+    stop : rclpy.task.Future
+        Completed with the exit code when the node is done.
+    name : str, optional
+        Node name.
+    **kwargs
+        Passed to ``rclpy.node.Node`` (e.g. ``parameter_overrides``).
+    """
+
     def __init__(self, stop: Future, name: str = "controller", **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
         self._stop = stop
@@ -90,14 +85,14 @@ class ControllerNode(Node):
         self._mcodec = JointStateCodec(self.host.in_names, self.host.frame)
         self._ccodec = JointStateCodec(self.host.out_names)
         self._ecodec: JointStateCodec | None = None
-        self._cmd_pub = self.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
-        self._est_pub = self.create_publisher(topics.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, topics.LOOP_QOS)
-        self._send_cmd = topics.raw_publisher(self._cmd_pub)
-        self._send_est = topics.raw_publisher(self._est_pub)
-        self._diag_pub = self.create_publisher(topics.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
-        self.create_subscription(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
-                                 topics.LOOP_QOS, raw=True)
-        self.create_subscription(topics.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
+        self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
+        self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
+        self._send_cmd = transport.raw_publisher(self._cmd_pub)
+        self._send_est = transport.raw_publisher(self._est_pub)
+        self._diag_pub = self.create_publisher(transport.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
+        self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
+                                 transport.LOOP_QOS, raw=True)
+        self.create_subscription(transport.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
         set_fifo_priority(self, self._values["realtime.priority"])  # the executor runs in this thread
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accept)
@@ -107,8 +102,6 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):
-        from rcl_interfaces.msg import SetParametersResult
-
         cand, reason = candidate(self._specs, self._values, params)
         if reason:
             return SetParametersResult(successful=False, reason=reason)
@@ -117,7 +110,7 @@ class ControllerNode(Node):
             ref = reference_profile(cand)
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        if cand["stability_check"] and _speed_loop(cfg) != _speed_loop(self._config):
+        if cand["stability_check"] and speed_loop(cfg) != speed_loop(self._config):
             try:
                 reason = stability_reason(cand, cfg)
             except (ValueError, np.linalg.LinAlgError) as exc:
@@ -146,7 +139,7 @@ class ControllerNode(Node):
         try:
             if not math.isfinite(msg.data):
                 raise ValueError(f"speed_ref={msg.data!r} is not allowed: it must be finite")
-            _check_speed(self._values, msg.data, "speed_ref")
+            check_speed(self._values, msg.data, "speed_ref")
         except ValueError as exc:
             self.get_logger().warning(f"ignored: {exc}")
             return
@@ -204,7 +197,7 @@ class ControllerNode(Node):
 
     def close(self) -> None:
         """Before the node goes: let every subscriber acknowledge the last messages."""
-        topics.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
+        transport.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
 
     def _publish_diagnostics(self) -> None:
         comp = sorted(self._compute_us)
@@ -225,6 +218,7 @@ SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``ros2 run ifoadrc_ros controller [--ros-args -p NAME:=VALUE ...]``; ``--help`` lists the parameters."""
     return node_main("controller", SUMMARY, CONTROLLER_SPECS, ControllerNode, argv)
 
 

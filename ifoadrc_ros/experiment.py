@@ -26,12 +26,18 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
+from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
 from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
+
+from ._experiment_twin import controller_start_values, plant_start_values, twin_run
+from .plant_params import PLANT_SPECS
 
 __all__ = ["main", "compare_rows", "COMPARED"]
 
@@ -79,9 +85,20 @@ class _Progress:
 
 
 def compare_rows(ros: list[dict[str, Any]], twin: list[dict[str, Any]]) -> dict[str, Any]:
-    """Per-metric largest relative difference ``|a - b| / max(|b|, floor)`` (floors in
-    :data:`COMPARED`) between matching rows (same run); ``None`` metrics must match exactly
-    (both never settle, or both do). Equal: every difference <= 1e-6."""
+    """Compare the stack's score rows with the in-process twin's.
+
+    Parameters
+    ----------
+    ros, twin : list of dict
+        Score rows (one per run and step, with ``run`` and the :data:`COMPARED` metrics).
+
+    Returns
+    -------
+    dict
+        ``max_relative_difference`` per metric (``|a - b| / max(|b|, floor)``, floors in
+        :data:`COMPARED`) over matching rows, ``mismatches`` (one line each; a ``None`` metric must
+        be ``None`` on both sides) and the number of compared pairs. Equal: every difference <= 1e-6.
+    """
     by_run = {r["run"]: r for r in twin}
     worst: dict[str, float] = {m: 0.0 for m in COMPARED}
     mismatches: list[str] = []
@@ -118,8 +135,6 @@ def _comparison_md(cmp: dict[str, Any]) -> str:
 def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
     if in_process:
         return None
-    from .plant import PLANT_SPECS
-
     choices = next((s.choices for s in PLANT_SPECS if s.name == "plant"), ())
     if protocol.plant not in choices:
         return (f"{protocol.source}: plant={protocol.plant!r} is not hosted by the plant node (it offers: "
@@ -128,6 +143,7 @@ def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``ifoadrc experiment`` argument parser."""
     p = argparse.ArgumentParser(prog="ifoadrc experiment", description=__doc__.splitlines()[0])
     p.add_argument("protocol", type=Path, help="protocol YAML (e.g. config/experiment_section6.yaml)")
     p.add_argument("--out", type=Path, required=True, help="output directory (bags, tables, plots, results.json)")
@@ -143,6 +159,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
+    """Run ``ifoadrc experiment``.
+
+    Parameters
+    ----------
+    argv : list of str
+        Arguments after ``experiment``.
+
+    Returns
+    -------
+    int
+        0 all runs scored and equal to the twin; 1 a run failed or differs; 2 invalid protocol or usage.
+    """
     args = build_parser().parse_args(argv)
     try:
         protocol = load_protocol(args.protocol)
@@ -150,8 +178,6 @@ def main(argv: list[str]) -> int:
         if problem:
             raise ProtocolError(problem)
         if protocol.plant == "pmsm":
-            from ._experiment_twin import controller_start_values, plant_start_values
-
             controller_start_values(protocol)
             plant_start_values(protocol)
     except (ProtocolError, ValueError) as exc:
@@ -180,10 +206,6 @@ def main(argv: list[str]) -> int:
 
 
 def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
-    from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
-    from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
-
-    from ._experiment_twin import twin_run
 
     out: Path = args.out
     progress = _Progress(len(runs))
@@ -198,7 +220,7 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
     t_start = time.monotonic()
     try:
         if not args.in_process:
-            from ._experiment_stack import RunFailed, StackSession
+            from ._experiment_stack import RunFailed, StackSession  # rclpy: not for --in-process
 
             session = StackSession(timeout_s=args.timeout)
         for run in runs:
@@ -296,7 +318,6 @@ def _label_problem(scores, run) -> str | None:
 
 
 def _discard(out: Path, name: str) -> None:
-    import shutil
 
     for sub in ("bags", "logs"):
         shutil.rmtree(out / sub / name, ignore_errors=True)

@@ -12,7 +12,7 @@ from ros_helpers import Collector, node_cmd, stack_cmd, wait_for_node
 
 pytest.importorskip("rclpy")
 
-from ifoadrc_ros._processes import pid_alive  # noqa: E402
+from ifoadrc_ros.processes import pid_alive  # noqa: E402
 
 
 def _started_pids(stream, count: int, timeout_s: float = 20.0) -> dict[str, int]:
@@ -58,11 +58,11 @@ class FakeController:
     """Answers every measurement with u = (0, 30) V, except those of tick ``skip``."""
 
     def __init__(self, col: Collector, skip: int) -> None:
-        from ifoadrc_ros import topics
-        from ifoadrc_ros._cdr import JointStateCodec, parse_joint_state
+        from ifoadrc_ros import topics, transport
+        from ifoadrc_ros.cdr import JointStateCodec, parse_joint_state
 
         self.codec = JointStateCodec(("u_d_V", "u_q_V"))
-        self.pub = col.node.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)
+        self.pub = col.node.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
         self.arrivals: dict[int, float] = {}
 
         def on_meas(data: bytes) -> None:
@@ -72,8 +72,8 @@ class FakeController:
             if k != skip:
                 self.pub.publish(self.codec.encode(sec, nsec, (0.0, 30.0)))
 
-        col.node.create_subscription(topics.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, on_meas,
-                                     topics.LOOP_QOS, raw=True)
+        col.node.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, on_meas,
+                                     transport.LOOP_QOS, raw=True)
 
 
 def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
@@ -94,7 +94,7 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
         assert fake.arrivals[6] - fake.arrivals[5] >= 0.4  # waited the timeout, then went on
         rows = {}
         for data in col.msgs["measurement"]:
-            from ifoadrc_ros._cdr import parse_joint_state
+            from ifoadrc_ros.cdr import parse_joint_state
 
             sec, nsec, _, names, pos, _, _ = parse_joint_state(data)
             rows.setdefault((sec * 10**9 + nsec) // 62500, dict(zip(names, pos)))
@@ -112,9 +112,9 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
 def test_lockstep_timeout_can_stop(ros_procs):
     col = Collector(("measurement",))
     try:
-        from ifoadrc_ros import topics
+        from ifoadrc_ros import topics, transport
 
-        col.node.create_publisher(topics.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, topics.LOOP_QOS)  # never answers
+        col.node.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)  # never answers
         t0 = time.monotonic()
         plant = ros_procs.start("plant", node_cmd("plant", "-p", "lockstep.timeout_s:=0.5", "-p",
                                                   "lockstep.retransmit_s:=0.1", "-p", "lockstep.on_timeout:=stop"),

@@ -1,7 +1,7 @@
 """Parameters of the ``controller`` node and their mapping onto the core configurations.
 
 The node holds no control math: :func:`servo_config` turns the parameter values into the
-``ServoConfig`` of ``ifoadrc_core.controllers.SpeedServo`` (the same builders as the in-process
+``ServoConfig`` of ``ifoadrc_core.simulation.SpeedServo`` (the same builders as the in-process
 Section VI study, so default parameters give exactly ``section6_servo_config("ifo")``), and
 :func:`stability_reason` runs the exact discrete-time check of ``ifoadrc_core.analysis``
 (``discrete_loop_stability``: eigenvalues of the implemented speed-loop controller's linear
@@ -13,18 +13,17 @@ import math
 from dataclasses import fields, replace
 from typing import Any, Mapping
 
-from ifoadrc_core.controllers import CurrentLoopConfig
-from ifoadrc_core.plants import MOTOR_60ST_M00630C, SpeedLoopScaling, speed_loop_plant
-from ifoadrc_core.presets import PAPER_SCALING
-from ifoadrc_core.plants import PMSMParams
-from ifoadrc_core.controllers import ServoConfig
-from ifoadrc_core.presets import SECTION6, section6_adrc_config
+from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
+from ifoadrc_core.controllers import ADRCController, CurrentLoopConfig, ServoConfig
+from ifoadrc_core.plants import MOTOR_60ST_M00630C, PMSMParams, SpeedLoopScaling, speed_loop_plant
+from ifoadrc_core.presets import PAPER_SCALING, SECTION6, section6_adrc_config
+from ifoadrc_core.simulation import Piecewise
+from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
-from ._parameters import Spec
-from ifoadrc_core.validation import ALGORITHMS
+from .parameters import Spec
 
 __all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
-           "servo_changes", "ALGORITHMS"]
+           "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 _M = MOTOR_60ST_M00630C
 _S = PAPER_SCALING
@@ -97,6 +96,18 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
 
 
 def nominal_motor(v: Mapping[str, Any]) -> PMSMParams:
+    """The controller's nominal motor model.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    PMSMParams
+        ``MOTOR_60ST_M00630C`` with the ``motor.*`` values.
+    """
     kw = {name: float(v[f"motor.{name}"]) for name, *_ in _MOTOR_FIELDS}
     return replace(_M, pole_pairs=int(v["motor.pole_pairs"]), **kw)
 
@@ -108,7 +119,19 @@ def _scaling(v: Mapping[str, Any]) -> SpeedLoopScaling:
 
 
 def servo_config(v: Mapping[str, Any]) -> ServoConfig:
-    """The ``ServoConfig`` the parameter values describe (``ValueError`` naming the field)."""
+    """The speed servo the parameter values describe (``plant=pmsm``).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Values of every parameter of :data:`CONTROLLER_SPECS`.
+
+    Returns
+    -------
+    ServoConfig
+        Speed loop (IO/FO/IFO-ADRC at ``rate_hz/speed_loop_divider``) and dq PI current loop at
+        ``rate_hz``; ``ValueError`` naming a bad field.
+    """
     motor, scaling = nominal_motor(v), _scaling(v)
     rate = float(v["rate_hz"])
     speed_rate = rate / int(v["speed_loop_divider"])
@@ -134,7 +157,17 @@ def servo_config(v: Mapping[str, Any]) -> ServoConfig:
 
 
 def lti_adrc_config(v: Mapping[str, Any]):
-    """``ADRCConfig`` of the Section V loop (plant=lti): ADRC at rate_hz, no output limit."""
+    """The ADRC of the Section V loop (``plant=lti``): every tick at ``rate_hz``, no output limit.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (``lti.a`` must have two entries).
+
+    Returns
+    -------
+    ADRCConfig
+    """
     a = tuple(float(x) for x in v["lti.a"])
     if len(a) != 2:
         raise ValueError(f"lti.a={list(a)!r} is out of range: the LTI plant is b/(s^2 + a_1 s + a_0), give (a_0, a_1)")
@@ -147,14 +180,39 @@ def lti_adrc_config(v: Mapping[str, Any]):
 
 
 def controller_config(v: Mapping[str, Any]):
-    """``ServoConfig`` (plant=pmsm) or ``ADRCConfig`` (plant=lti) of the parameter values."""
+    """What the controller node hosts.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    ServoConfig or ADRCConfig
+        :func:`servo_config` (``plant=pmsm``) or :func:`lti_adrc_config` (``plant=lti``).
+    """
     return lti_adrc_config(v) if v["plant"] == "lti" else servo_config(v)
 
 
 def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
-    """Why the speed loop of ``cfg`` is unstable with the nominal plant (None when stable)."""
-    from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
-    from ifoadrc_core.controllers import ADRCController
+    """The exact discrete-time stability check of a configuration.
+
+    The eigenvalues of the implemented speed-loop controller's linear realization closed around
+    the ZOH of the nominal plant (`eq_45` for the PMSM speed loop).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (the nominal plant).
+    cfg : ServoConfig or ADRCConfig
+        The configuration of :func:`controller_config`.
+
+    Returns
+    -------
+    str or None
+        Why the loop is unstable (spectral radius >= 1); None when it is stable.
+    """
 
     if isinstance(cfg, ServoConfig):
         num, den = speed_loop_plant(nominal_motor(v), _scaling(v), cfg.iq_unit)
@@ -173,9 +231,18 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
 
 
 def servo_changes(old, new) -> dict[str, Any]:
-    """Keyword changes that turn a ``SpeedServo`` configured with ``old`` into ``new``
-    (``SpeedServo.schedule``/``reconfigure`` names); for ``ADRCConfig`` the
-    ``ADRCController.reconfigure`` keywords."""
+    """Keyword changes that turn the hosted controller configured with ``old`` into ``new``.
+
+    Parameters
+    ----------
+    old, new : ServoConfig or ADRCConfig
+
+    Returns
+    -------
+    dict of str to Any
+        ``SpeedServo.schedule`` keywords (ServoConfig) or ``ADRCController.reconfigure`` keywords
+        (ADRCConfig); empty when nothing changes.
+    """
     ch: dict[str, Any] = {}
     if not isinstance(new, ServoConfig):
         if new != old:
@@ -192,3 +259,52 @@ def servo_changes(old, new) -> dict[str, Any]:
         if getattr(old, name) != getattr(new, name):
             ch[name] = getattr(new, name)
     return ch
+
+
+def reference_profile(v: Mapping[str, Any]) -> Piecewise:
+    """The speed reference the ``reference.*`` parameters describe.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    Piecewise
+        ``reference.initial_rpm`` before ``reference.times_s[0]``, then ``reference.values_rpm``
+        (r/min; ``ValueError`` when it exceeds the rated speed of the PMSM).
+    """
+    ref = Piecewise(tuple(v["reference.times_s"]), tuple(v["reference.values_rpm"]), float(v["reference.initial_rpm"]))
+    check_speed(v, max((abs(x) for x in (ref.initial, *ref.values)), default=0.0), "reference.values_rpm")
+    return ref
+
+
+def speed_loop(cfg):
+    """The ADRC configuration of a ``ServoConfig`` (PMSM) or the ``ADRCConfig`` itself (LTI).
+
+    Parameters
+    ----------
+    cfg : ServoConfig or ADRCConfig
+
+    Returns
+    -------
+    ADRCConfig
+    """
+    return getattr(cfg, "speed_loop", cfg)
+
+
+def check_speed(v: Mapping[str, Any], speed_rpm: float, name: str) -> None:
+    """``ValueError`` when ``speed_rpm`` (of parameter or topic ``name``) exceeds the rated speed.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (``motor.rated_speed_rpm``, ``allow_over_rated_speed``, ``plant``).
+    speed_rpm : float
+        Speed in r/min; only checked for the PMSM.
+    name : str
+        What the speed comes from, named in the error.
+    """
+    if v["plant"] == "pmsm":
+        check_rated_speed(name, speed_rpm, float(v["motor.rated_speed_rpm"]), bool(v["allow_over_rated_speed"]))
