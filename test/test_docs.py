@@ -45,11 +45,13 @@ def test_parameter_tables_in_the_docs_equal_the_spec_tables():
 def test_check_reports_a_drifted_table(tmp_path):
     gen = _gen_docs()
     (tmp_path / "docs").mkdir()
-    text = (ROOT / "docs" / "ros.md").read_text().replace("| `gain_scale` | float | 1 |", "| `gain_scale` | float | 2 |")
+    text = (ROOT / "docs" / "ros.md").read_text()
+    end = text.index("<!-- END generated: params/controller -->")
+    text = text[:end - 1] + " (edited by hand)\n" + text[end:]  # the table's last row drifts
     (tmp_path / "docs" / "ros.md").write_text(text)
     (tmp_path / "README.md").write_text("")
     problems = gen.check(tmp_path)
-    assert len(problems) == 1 and "params/controller" in problems[0] and "gain_scale" in problems[0]
+    assert len(problems) == 1 and "params/controller" in problems[0] and "(edited by hand)" in problems[0]
 
 
 def test_blocks_are_rewritten_between_their_markers_only():
