@@ -120,7 +120,20 @@ def pages(root: Path = ROOT) -> list[Path]:
 
 
 def blocks(text: str, page: Path = Path("?")) -> list[Block]:
-    """Every generated block of ``text``, in order."""
+    """The generated blocks of a page.
+
+    Parameters
+    ----------
+    text : str
+        Markdown text.
+    page : Path
+        Where ``text`` comes from (kept in each block for messages).
+
+    Returns
+    -------
+    list of Block
+        Every block with matching BEGIN and END markers, in order.
+    """
     return [Block(page, m["name"], m["body"]) for m in BLOCK.finditer(text)]
 
 
@@ -130,7 +143,20 @@ def render(provenance: str, content: str) -> str:
 
 
 def replace_blocks(text: str, new: dict[str, str]) -> str:
-    """``text`` with the body of every block named in ``new`` replaced by ``new[name]``."""
+    """Rewrite blocks between their markers, leaving everything else as it is.
+
+    Parameters
+    ----------
+    text : str
+        Markdown text.
+    new : dict of str to str
+        Block name -> new body (see `render`); blocks not named keep their body.
+
+    Returns
+    -------
+    str
+        ``text`` with the named blocks replaced.
+    """
     def sub(m: re.Match) -> str:
         if m["name"] not in new:
             return m.group(0)
@@ -216,7 +242,19 @@ def source_blocks(source: str, outdir: Path, sha: str, names: list[str], ran: bo
 
 
 def split_bench_log(text: str) -> dict[str, str]:
-    """The output of each benchmark in a log of ``bash tools/run.sh bench``, keyed ``bench/NAME``."""
+    """Split a log of ``bash tools/run.sh bench`` by benchmark.
+
+    Parameters
+    ----------
+    text : str
+        The log: each benchmark's output follows a line ``== bench/NAME.py``; ``[setup]`` lines
+        are dropped.
+
+    Returns
+    -------
+    dict of str to str
+        ``bench/NAME`` -> that benchmark's output, without surrounding blank lines.
+    """
     parts: dict[str, list[str]] = {}
     current = None
     for line in text.splitlines():
@@ -255,9 +293,18 @@ def all_blocks(root: Path = ROOT) -> list[Block]:
 
 
 def check(root: Path = ROOT) -> list[str]:
-    """The drifted cheap blocks: one message (with a diff) per block that differs from the code.
+    """Compare the cheap blocks (``params/NODE``) of the pages with what the code generates now.
 
-    A ``params/NODE`` table missing from every page counts as drift too.
+    Parameters
+    ----------
+    root : Path
+        Repository root whose README.md and docs/*.md are checked.
+
+    Returns
+    -------
+    list of str
+        One message per drifted block (with a unified diff), per block naming an unknown node,
+        and per ``params/NODE`` table that is on no page; empty when nothing drifted.
     """
     want = {name: Block(Path(), name, body).content for name, body in param_blocks("-").items()}
     problems, seen = [], set()
