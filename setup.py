@@ -48,7 +48,7 @@ ROS_WHEELS = [
     "ros-rmw-fastrtps-cpp",
     "ros-ament-index-python",
 ]
-TEST_REQUIRES = ["pytest", "pytest-timeout"]
+TEST_REQUIRES = ["pytest", "pytest-timeout", "threadpoolctl"]  # threadpoolctl: BLAS kernel in the pytest header
 # Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against.
 BENCH_REQUIRES = ["gym-electric-motor", "gymnasium"]
 

@@ -7,6 +7,10 @@
   also applied to ``os.environ`` of the test process for in-process rclpy.
 * ``ros_procs``: a ``ProcessGroup`` whose children (each in its own process group) are stopped
   after the test, pass or fail; the fixture then checks that none is left.
+
+The report header names the BLAS libraries, kernels and thread counts in use (threadpoolctl), so
+a CI log shows which kernel produced a failing last-bit comparison (see tolerances.py and
+tools/blas_matrix.sh).
 """
 from __future__ import annotations
 
@@ -23,6 +27,22 @@ _DOMAINS = range(11, 101)  # 0 (the default) stays free for interactive use; <= 
 
 
 _QUARANTINE_S = 60.0  # a released domain is not handed out again for this long (stray processes)
+
+
+def pytest_report_header(config):
+    try:
+        import numpy  # noqa: F401  (loads the BLAS libraries threadpoolctl inspects)
+        import scipy.linalg  # noqa: F401
+        from threadpoolctl import threadpool_info
+    except ImportError as exc:  # threadpoolctl is in the test extra; a bare environment still runs
+        return [f"blas: unknown ({exc})"]
+    keys = ("OPENBLAS_CORETYPE", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "PYTHONHASHSEED")
+    env = " ".join(f"{k}={os.environ[k]}" for k in keys if k in os.environ) or "(none set)"
+    lines = [f"blas env: {env}"]
+    for d in threadpool_info():
+        lines.append(f"blas: {d.get('internal_api')} {d.get('version')} kernel={d.get('architecture')} "
+                     f"threads={d.get('num_threads')} ({os.path.basename(d.get('filepath', ''))})")
+    return lines
 
 
 def _recently_released(d: int) -> bool:
