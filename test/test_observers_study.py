@@ -19,6 +19,7 @@ from ifoadrc_core.reports import observers_study as OS
 from ifoadrc_core.reports import study
 from ifoadrc_core.reports._observers_study_loops import closed_loop_characteristic_b
 from ifoadrc_core.reports.section5 import controller_config
+from tolerances import functional_solve_tol, spectral_radius_tol
 
 CFG = OS.ObserversStudyConfig()
 B = CFG.base
@@ -110,11 +111,19 @@ def test_irid_steady_state_error_is_one_minus_independent_dc_gain(results, alg):
         Acl, Bcl, Ccl = _closed_loop(_lin(alg, "irid", real), B.b)
         dc = float((Ccl @ np.linalg.solve(np.eye(Acl.shape[0]) - Acl, Bcl))[0, 0])
         row = rows[(alg, "irid", real)]
-        assert row["steady_state_error"] == pytest.approx(1.0 - dc, rel=1e-6, abs=1e-9)
-        assert row["spectral_radius"] == pytest.approx(np.max(np.abs(np.linalg.eigvals(Acl))), abs=1e-12)
+        # two solves of I - A near-singular (poles ~1e-3 from z = 1, an integrator at z = 1): the DC
+        # gain's componentwise conditioning (~2e6 integral, ~8e4 faithful) bounds the difference
+        dc_tol = functional_solve_tol(np.eye(Acl.shape[0]) - Acl, Bcl, Ccl)
+        assert row["steady_state_error"] == pytest.approx(1.0 - dc, rel=1e-6, abs=dc_tol)
+        # the study composes the loop another way (analysis.feedback_compose); the loop is non-normal
+        # (balanced kappa of the dominant eigenvalue up to 1e4): kappa eps ||A|| rounding, not 1e-12
+        assert row["spectral_radius"] == pytest.approx(np.max(np.abs(np.linalg.eigvals(Acl))),
+                                                       abs=spectral_radius_tol(Acl))
     assert 0.03 < rows[(alg, "irid", "faithful")]["steady_state_error"] < 0.04  # IRID's finite DC gain of 1/s^0.75
     assert not rows[(alg, "irid", "faithful")]["integral_action"]
-    assert abs(rows[(alg, "irid", "integral")]["steady_state_error"]) < 1e-8
+    # exactly 0 for an integral loop; the computed value carries the DC solve's rounding (< dc_tol ~ 2e-7,
+    # the faithful loop's 0.035 is 5 decades away)
+    assert abs(rows[(alg, "irid", "integral")]["steady_state_error"]) < dc_tol
     assert rows[(alg, "irid", "integral")]["integral_action"]
     # the simulated step (1.5 s) ends at the DC gain for the fast IRID loops
     assert rows[(alg, "irid", "faithful")]["y_end"] == pytest.approx(1.0 - rows[(alg, "irid", "faithful")]
@@ -158,7 +167,8 @@ def test_spectral_radius_table_matches_hand_composed_loop(results):
     row = next(r for r in res["plant_gain"]["spectral_radius"] if r["algorithm"] == "ifo" and r["method"] == "irid 7")
     lin = _lin("ifo")
     for ratio, rho in zip(res["plant_gain"]["b_ratios"], row["spectral_radius"]):
-        assert rho == pytest.approx(np.max(np.abs(np.linalg.eigvals(_closed_loop(lin, ratio * B.b0)[0]))), abs=1e-12)
+        Acl = _closed_loop(lin, ratio * B.b0)[0]  # composed another way than the study's: see spectral_radius_tol
+        assert rho == pytest.approx(np.max(np.abs(np.linalg.eigvals(Acl))), abs=spectral_radius_tol(Acl))
 
 
 def test_y_over_u0_matches_hand_composed_loop(results):
