@@ -1,4 +1,14 @@
-"""Loop analysis: closed forms vs the numeric solve, margins, fair PD, stability, discrete loops."""
+"""Loop analysis: closed forms vs the numeric solve, margins, fair PD, stability, discrete loops.
+
+Tolerances (see tolerances.py). The numeric loop solve (analysis._loop) is Ruiz-equilibrated and
+refined with extended-precision residuals: its result is accurate to a few eps whatever the BLAS
+kernel. The closed forms are rational functions of s, s^gamma with coefficients up to w_o^3 that
+cancel at low w: measured 1.5e-15 .. 6.5e-12 relative (P: ~3e4 eps), so 1e-9 is > 100x the
+rounding of either side and < 1e-1 of every misprint checked. Delta = 1 - (jw)^o P inherits P's
+relative error times |1 - Delta| (not |Delta|: it is small where the ESO is accurate), hence
+rel_to(.., 1 - Delta). Margins: brentq to 1e-14 relative on smooth scalar functions (no BLAS),
+pinned values to their printed digits.
+"""
 import math
 
 import numpy as np
@@ -6,6 +16,7 @@ import pytest
 from scipy import signal
 
 from ifoadrc_core import analysis as A
+from tolerances import eig_tol
 
 AO, B0, WO, G = 26.08, 383.635, 700.0, 0.75
 W = np.geomspace(1e-1, 1e5, 300)
@@ -19,6 +30,11 @@ def rel(a, b):
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b)) / np.abs(np.asarray(b))))
 
 
+def rel_to(a, b, scale):
+    """max |a - b| / |scale|: the error relative to the quantity whose rounding it inherits."""
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)) / np.abs(np.asarray(scale))))
+
+
 # ---------------------------------------------------------------- closed forms == numeric solve
 
 def test_closed_forms_equal_numeric_solve_b_equals_b0():
@@ -29,11 +45,14 @@ def test_closed_forms_equal_numeric_solve_b_equals_b0():
     assert rel(A.z1_over_y_ifo(W, AO, WO, G), r["ifo"].z1_over_y) < 1e-9
     assert rel(A.z1_over_y_fo(W, AO, WO, G), r["fo"].z1_over_y) < 1e-9
     assert rel(A.z1_over_y_io(W, AO, WO), r["io"].z1_over_y) < 1e-9
-    assert rel(A.delta_ifo(W, AO, WO, G), r["ifo"].delta) < 1e-9
-    assert rel(A.delta_fo(W, AO, WO, G), r["fo"].delta) < 1e-9
-    assert rel(A.mse(A.delta_ifo(W, AO, WO, G)), r["ifo"].mse) < 2e-9
+    # Delta = 1 - (jw)^o P: an error eps_P in P is an error eps_P |1 - Delta| in Delta (measured
+    # 2.9e-10 relative to |Delta| itself); e_o = |Delta|^2 errs by 2 |Delta| |dDelta|
+    d_ifo, d_fo = r["ifo"].delta, r["fo"].delta
+    assert rel_to(A.delta_ifo(W, AO, WO, G), d_ifo, 1 - d_ifo) < 1e-9
+    assert rel_to(A.delta_fo(W, AO, WO, G), d_fo, 1 - d_fo) < 1e-9
+    assert rel_to(A.mse(A.delta_ifo(W, AO, WO, G)), r["ifo"].mse, 2 * np.abs(d_ifo) * np.abs(1 - d_ifo)) < 1e-9
     # Delta from its definition eq_43 with the closed-form P
-    assert rel(A.delta_o(W, A.p_ifo(W, AO, WO, G, B0), 2 * G), A.delta_ifo(W, AO, WO, G)) < 1e-9
+    assert rel_to(A.delta_o(W, A.p_ifo(W, AO, WO, G, B0), 2 * G), A.delta_ifo(W, AO, WO, G), 1 - d_ifo) < 1e-9
 
 
 def test_misprints_for_b_not_b0():
@@ -69,12 +88,13 @@ def test_ideal_model_error_vanishes_without_disturbance():
     """With b = b0 and a plant that *is* the ideal structure the IFO model error is zero:
     Delta_ifo = a_o s (...)/D3 vanishes for a_o = 0 (eq_44)."""
     lp = A.ADRCLoop("ifo", (0.0, 0.0), B0, B0, WO, G, kp=1.0)
-    assert np.max(np.abs(A.loop_response(lp, W).delta)) < 1e-9
+    assert np.max(np.abs(A.loop_response(lp, W).delta)) < 1e-9  # exactly 0; rounding ~ eps_P |1 - Delta| ~ 1e-11
 
 
 # ---------------------------------------------------------------- margins and fair PD
 
 def test_margin_against_analytic_loops():
+    # brentq to 1e-14 relative on a smooth scalar |L(jw)| (well conditioned: d|L|/dw ~ |L|/w): 1e-10
     K = 5.0
     m = A.margin(lambda w: K / (1j * w * (1j * w + 1)))
     wc = math.sqrt((-1 + math.sqrt(1 + 4 * K ** 2)) / 2)
@@ -142,6 +162,7 @@ def test_commensurate_roots_matignon():
     assert v.root_margin_rad == pytest.approx(math.pi / 5 - math.pi / 4, rel=1e-9)
     # integer case = Hurwitz: (s+1)(s+2) stable with roots -1, -2; s^2 - s + 1 unstable
     ok = A.commensurate_stability({F(2): 1.0, F(1): 3.0, F(0): 2.0})
+    # simple, well-separated roots: np.roots errs ~ 1e-15; allclose's default 1e-5 rtol is generous
     assert ok.stable and np.allclose(np.sort(ok.s_roots.real), [-2, -1])
     assert not A.commensurate_stability({F(2): 1.0, F(1): -1.0, F(0): 1.0}).stable
 
@@ -155,11 +176,15 @@ def test_eq19_is_the_characteristic_function_of_the_loop():
         s = 1j * w
         den = s ** lp.m + sum(a * s ** i for i, a in enumerate(lp.plant_a))
         ratio = sol.m_det * den / A.evaluate(A.closed_loop_characteristic(lp), s)
+        # det by unrefined LU (relative error ~ n eps cond(M)) against a polynomial evaluation with
+        # cancellation (coefficients up to w_o^3); measured 6e-14 relative: 1e-9 leaves > 1e4x
         assert np.allclose(ratio, lp.plant_b, rtol=1e-9)
 
 
 def test_eso_characteristic_is_the_eso_denominator():
     lam = A.eso_characteristic(sec5("ifo"))
+    # (S + w_o)^3 expanded vs evaluated as a power: positive coefficients, no cancellation at s = jw
+    # beyond the phase of S: a few terms of size |S + w_o|^3, rounding ~ 10 eps (measured 2.2e-15)
     assert rel(A.evaluate(lam, 1j * W), A.eso_den_ifo(W, WO, G)) < 1e-12
 
 
@@ -199,6 +224,8 @@ def test_routh_and_proposition():
     assert np.sum(np.diff(np.sign(col)) != 0) == 2
     p = A.proposition_stable(0.0, AO, 356.0, WO)
     assert p.stable_printed and p.stable_routh
+    # printed closed forms vs the Routh recursion: a few scalar products and quotients of positive
+    # terms (no BLAS, no cancellation): ~ 5 eps each (measured 6.7e-16), 1e-12 = 4500 eps
     assert np.allclose(p.printed, p.routh, rtol=1e-12)
     # a0 != 0: printed N6 misses w_o factors in -3 a1 a0 kp - 9 a0 kp
     q = A.proposition_stable(3819.7, 138.1, 750.0, WO)
@@ -230,13 +257,19 @@ def test_feedback_compose_against_transfer_function_algebra():
         cn, cd = signal.ss2tf(ctrl[0], ctrl[1][:, :1], ctrl[2], ctrl[3][:, :1])
         pn, pd_ = signal.ss2tf(*plant)
         char = np.polyadd(np.polymul(cd, pd_), np.polymul(cn[0], pn[0]))
-        assert np.allclose(np.sort_complex(np.linalg.eigvals(Acl)), np.sort_complex(np.roots(char)), rtol=1e-7)
+        # eigenvalues of the composed A vs roots of the characteristic polynomial (companion matrix):
+        # both within C kappa eps ||A_bal|| (eig_tol), checked against the 1e-7 relative used here
+        ev = np.sort_complex(np.linalg.eigvals(Acl))
+        assert np.max(eig_tol(Acl)) < 1e-7 * np.min(np.abs(ev))
+        assert np.allclose(ev, np.sort_complex(np.roots(char)), rtol=1e-7)
         # closed loop y/r = CG/(1 + CG)
         w = np.geomspace(1, 2e4, 50)
         x = 1j * w if dt is None else np.exp(1j * w * dt)
         Cx = np.polyval(cn[0], x) / np.polyval(cd, x)
         Gx = np.polyval(pn[0], x) / np.polyval(pd_, x)
         T = A.ss_freqresp((Acl, Bcl, Ccl, Dcl), w, dt)[:, 0, 0]
+        # resolvent solve (x I - A)^-1 vs polynomial ratios from ss2tf: relative error ~ n eps
+        # cond(xI - A); near z = 1 at low w (dt: |z - 1| ~ w ts ~ 1e-4) cond ~ 1e4..1e8: 1e-7
         assert rel(T, Cx * Gx / (1 + Cx * Gx)) < 1e-7
     assert A.discrete_loop_stability(disc, plant_d).stable
     # far too large a gain destabilizes the sampled loop
@@ -249,6 +282,7 @@ def test_feedback_compose_with_feedthrough_plant_and_disturbance():
     plant = (np.array([[0.5]]), np.array([[1.0, 0.3]]), np.array([[1.0]]), np.array([[0.25, 0.1]]))
     Acl, Bcl, Ccl, Dcl = A.feedback_compose(ctrl, plant)
     # y = x + 0.25 u + 0.1 d, u = 2 (r - y) -> y = (x + 0.5 r + 0.1 d)/1.5
+    # a 1x1 solve and a few products: a few eps; allclose's default 1e-5 / 1e-8 is generous
     assert np.allclose(Ccl[0], [1 / 1.5]) and np.allclose(Dcl[0], [0.5 / 1.5, 0.1 / 1.5])
     assert np.allclose(Acl, 0.5 + 1.0 * 2 * (-1 / 1.5))
     bad = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((1, 0)), np.array([[1.0, 4.0]]))
@@ -339,7 +373,7 @@ def test_discrete_verdicts_and_plant_gain_tolerance_of_ifo():
     assert not A.discrete_loop_stability(implemented("ifo", kp=356.0 * 1.3e4)[1], pz).stable
     op = A.DiscreteOperator(np.array([1.0]), TS, "irid", 7)
     gm = A.loop_margins(sec5("ifo"), operator=op, plant_ts_s=TS).gain_margin
-    assert gm == pytest.approx(12578.93, rel=1e-5)
+    assert gm == pytest.approx(12578.93, rel=1e-5)  # pinned to its printed digits
     # FO-ADRC: K = 3 is already too much (continuous gain margin 2.66, sampled 2.38)
     assert not A.discrete_loop_stability(implemented("fo", kp=356.0 * 3)[1], pz).stable
     assert A.loop_margins(sec5("fo")).gain_margin == pytest.approx(2.6648840, rel=1e-6)
@@ -369,6 +403,7 @@ def test_integral_action_of_the_realizations():
 def test_laplace_inversion_against_analytic_pairs():
     from scipy.special import erfcx
 
+    # numerical inversion (its discretization error, not rounding, sets these bounds)
     t, f = A.invert_laplace(lambda s: 100 / (s * ((s + 5) ** 2 + 100)), 2.0)
     exact = (1 - np.exp(-5 * t) * (np.cos(10 * t) + 0.5 * np.sin(10 * t))) / 1.25
     assert np.max(np.abs(f - exact)) < 1e-8

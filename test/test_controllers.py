@@ -10,6 +10,7 @@ import pytest
 from ifoadrc_core.controllers import ADRCConfig, ADRCController, BatchADRC, pd_gains
 from ifoadrc_core.observers import ESOConfig, make_observer
 from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams, zoh_matrices
+from tolerances import functional_solve_tol, spectral_radius_tol
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -78,6 +79,8 @@ def test_ifo_command_is_eq_8_from_the_estimates():
     for _ in range(300):
         u = ctrl.step(1.0, plant.output)
         e = ctrl.estimates
+        # the law recomputed from the logged estimates (another order of the same sum, terms up to
+        # w_o^3 |x| that cancel): measured 2e-10 relative; rel 1e-7 (~5e8 eps) covers any order
         assert e["u0"] == pytest.approx(KFP * (1.0 - e["z"][0]), rel=1e-9, abs=1e-9)
         assert u == pytest.approx((e["u0"] - e["q_hat"] - e["f_hat"]) / B0, rel=1e-7, abs=1e-9)
         assert e["f_hat"] == e["z"][-1] and e["u"] == u
@@ -118,6 +121,9 @@ def test_linear_realization_equals_the_stepped_controller():
         r, y = rng.standard_normal(2)
         u = ctrl.step(r, y)
         u_lin = float((C @ x + D @ [r, y])[0])
+        # two evaluation orders of the same linear map, the states propagated separately (stable A:
+        # their rounding stays ~1e-13 relative); u = sum c_i x_i with gains up to w_o^3 cancels
+        # (n eps sum|c_i x_i| / |u|): measured 4e-11, 1e-9 = 4.5e6 eps
         assert u == pytest.approx(u_lin, rel=1e-9, abs=1e-9 * max(1.0, abs(u_lin)))
         x = A @ x + B @ [r, y]
     np.testing.assert_allclose(ctrl.state, x, rtol=1e-9, atol=1e-9 * np.max(np.abs(x)))
@@ -131,10 +137,14 @@ def test_linear_realization_equals_the_stepped_controller():
 def test_zero_steady_state_error_where_the_realization_keeps_integral_action(kind, realization, method):
     ctrl = ADRCController(paper_cfg(kind, realization=realization, method=method))
     Acl, Bcl, Ccl = closed_loop(ctrl)
-    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0
+    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0 - spectral_radius_tol(Acl)
     dc = dc_gain(Acl, Bcl, Ccl)
-    assert abs(dc[0] - 1.0) <= 1e-8  # r -> y
-    assert abs(dc[1]) <= 1e-8  # a constant disturbance is rejected
+    # exactly 1 and 0; I - A is near-singular (cond 1e18, balanced 5e8): the rounding of the DC solve is
+    # bounded by the componentwise condition of C (I - A)^-1 B (~2e-7 for the integral IFO loop), far
+    # below the 0.035 that a loop without integral action shows (test below)
+    tol = max(1e-8, functional_solve_tol(np.eye(Acl.shape[0]) - Acl, Bcl, Ccl))
+    assert abs(dc[0] - 1.0) <= tol  # r -> y
+    assert abs(dc[1]) <= tol  # a constant disturbance is rejected
     # (with Oustaloup the loop has modes near its 0.01 rad/s band edge: cond(I - A) ~ 1e23 makes the
     # DC solve inexact (1e-6) and y needs ~300 s to settle, so it is not in this list)
     y, _ = simulate(ctrl, LTIPlant.section5(TS), 12000)
@@ -178,6 +188,7 @@ def test_observer_is_fed_the_limited_u():
         assert -0.3 <= u <= 0.3
         saturated += abs(u) == 0.3
         z = obs.step(u, y)
+        # the controller's fused observer update vs the observer alone: same map, other grouping
         np.testing.assert_allclose(ctrl.estimates["z"], z[:3], rtol=1e-8, atol=1e-8 * np.max(np.abs(z)))
         plant.step(u)
     assert saturated > 50
@@ -267,6 +278,8 @@ def test_io_adrc_equals_textbook_linear_adrc(derivative):
         z1_hist.append(z[0])
         u_ref = (kp * (r - z[0]) - kd * dz1 - z[2]) / B0
         u = ctrl.step(r, plant.output)
+        # u_ref from the RK4-integrated LESO (20 substeps, h w_o = 0.0044): RK4 truncation
+        # ~ (h w_o)^5 / 120 ~ 1e-14 per substep, rounding a few eps; 1e-8 relative is generous
         assert u == pytest.approx(u_ref, rel=1e-8, abs=1e-10)
         plant.step(u)
         xp = _rk4(lambda x: (x[1], -a_true * x[1] + b_true * u_ref), xp, TS / sub, sub)
@@ -307,6 +320,9 @@ def test_batch_equals_per_scenario_loop():
             loop[k, i] = ctrl.step(1.0, pl.output)
             pl.step(loop[k, i])
     scale = np.max(np.abs(loop))
+    # batched matrix products vs per-scenario filter objects (other order, BLAS-3 vs scalar): each
+    # sample errs ~ n eps sum|c_i x_i| amplified by gains up to w_o^3 and 1500 samples of feedback;
+    # relative to the largest command, 1e-7 (4.5e8 eps)
     assert np.any(np.abs(loop) == 2.0)  # the limits are active in some scenarios
     assert np.max(np.abs(out["auto"] - loop)) <= 1e-7 * scale
     assert np.max(np.abs(out["dense"] - loop)) <= 1e-7 * scale
@@ -349,6 +365,8 @@ def test_reconfiguration_is_bumpless(changes):
     u_ref, _ = _run_switch({}, n=SWITCH_K + 60)
     du_ref = np.max(np.abs(np.diff(u_ref[SWITCH_K - 20:SWITCH_K + 50])))
     u, predicted = _run_switch(changes)
+    # the switched controller evaluates the old law through the new one's state mapping (another
+    # grouping of the same sum): rounding ~ n eps sum|terms|, 1e-9 relative
     assert u[SWITCH_K] == pytest.approx(predicted, rel=1e-9, abs=1e-12)
     du = np.max(np.abs(np.diff(u[SWITCH_K - 1:SWITCH_K + 50])))
     assert du <= 4.0 * du_ref

@@ -17,6 +17,8 @@ from scipy import signal, special
 from ifoadrc_core.fractional import (FractionalFilter, discretize, gl_weights, prony,
                                      sampled_impulse_response)
 
+from tolerances import EPS, fft_tol, reduction_tol
+
 TS = 1.0 / 8000.0
 RNG = np.random.default_rng(20261213)
 
@@ -100,10 +102,13 @@ def test_methods_agree_in_time_on_a_sine_in_the_valid_band():
 def test_irid_first_samples_equal_sampled_impulse_response(a, order):
     f = discretize(-a, TS, "irid", order)
     h = sampled_impulse_response(a, TS, 200, (7 * TS / 8) ** a)
+    # scalar libm expressions (pow, gamma: <= 1 ulp each, no BLAS): 1e-15 is the same expression, 1e-12 ~ 4500 eps
     assert h[0] == pytest.approx((7 * TS / 8) ** a, rel=1e-15)
     assert h[5] == pytest.approx(TS * (5 * TS) ** (a - 1) / math.gamma(a), rel=1e-12)
     imp = f.impulse(200)
-    np.testing.assert_allclose(imp[: order + 1], h[: order + 1], rtol=1e-9)  # Prony: exact match
+    # Prony matches the first order + 1 samples exactly in exact arithmetic; the fit solves a small
+    # Toeplitz system and the filter recursion replays it: rounding ~ cond * eps, 1e-9 relative
+    np.testing.assert_allclose(imp[: order + 1], h[: order + 1], rtol=1e-9)
     # least-squares tail over the 200-sample window (measured: l2 0.2-1.9 %, N = 7 pointwise <= 3.2 %)
     assert np.linalg.norm(imp - h) / np.linalg.norm(h) < (0.005 if order == 7 else 0.025)
     if order == 7:
@@ -117,6 +122,8 @@ def test_irid_window_and_h0_options_are_used():
     assert f.impulse(1)[0] == pytest.approx(h0, rel=1e-9)
     b, a = prony(sampled_impulse_response(0.5, TS, 400, h0), 7, 7)
     _, h_fit = signal.freqz(b, a, [0.01, 0.1])
+    # the filter's sections vs freqz of the (b, a) polynomials near z = 1: polynomial evaluation
+    # with condition sum|a_i| / |a(z)| (large near the poles), so a generous 1e-7 relative
     np.testing.assert_allclose(f.freqresp(np.array([0.01, 0.1]) / TS), h_fit, rtol=1e-7)
 
 
@@ -124,6 +131,7 @@ def test_irid_differentiator_is_inverse_of_the_fit():
     fi = discretize(-0.75, TS, "irid", 7)
     fd = discretize(0.75, TS, "irid", 7)
     x = RNG.standard_normal(3000)
+    # the two fits are inverse polynomials: rounding through both recursions (noise gain ~ 2e2), 1e-9 ~ 4e6 eps
     np.testing.assert_allclose(fd.filter(fi.filter(x)), x, atol=1e-9)
 
 
@@ -167,9 +175,11 @@ def test_gl_equals_exact_grunwald_letnikov_sum():
     f = discretize(r, TS, "gl", memory=m)
     j = np.arange(m)
     w = (-1.0) ** j * special.binom(r, j)
+    # recursion w_j = w_(j-1) (1 - (r + 1)/j) accumulates ~ j eps (<= 300 eps = 7e-14) vs scipy's binom
     np.testing.assert_allclose(gl_weights(r, m), w, rtol=1e-12, atol=1e-15)
     exact = np.array([TS ** -r * sum(w[i] * x[n - i] for i in range(min(n + 1, m))) for n in range(x.size)])
     y = np.array([f.step(v) for v in x])
+    # a 300-term sum in another order: reduction_tol(300, sum|w x|) ~ 1e-13 |y|; 1e-10 is generous
     np.testing.assert_allclose(y, exact, rtol=1e-10, atol=1e-10 * np.max(np.abs(exact)))
 
 
@@ -190,13 +200,20 @@ def test_filter_equals_repeated_step_and_continues_state(r, method, kw):
     assert np.all(f.state == 0)
     y_blocks = np.concatenate([f.filter(x[:1]), f.filter(x[1:777]), f.filter(x[777:])])
     scale = np.max(np.abs(y_step))
-    np.testing.assert_allclose(y_blocks, y_step, rtol=0, atol=1e-12 * scale)
-    np.testing.assert_allclose(f.state, state_after_step, rtol=1e-12, atol=1e-12 * np.max(np.abs(state_after_step)))
+    # filter() (scipy lfilter/sosfilt, or FFT) vs step() (Python): the same recursion in another
+    # order. Each sample rounds ~ (k + 1) eps |terms|, propagated by the filter's impulse response:
+    # poles at z = 1 (integer part) make it grow with n, so the bound is C (k + 1) eps sum|h| max|x|
+    # (reduction_tol), or 1e-12 of the output scale where that is larger
+    noise = float(np.sum(np.abs(f.impulse(x.size))) * np.max(np.abs(x)))
+    atol = max(1e-12 * scale, reduction_tol(f.state_dim + 1, noise, C=10.0))
+    np.testing.assert_allclose(y_blocks, y_step, rtol=0, atol=atol)
+    np.testing.assert_allclose(f.state, state_after_step, rtol=1e-12, atol=max(
+        1e-12 * np.max(np.abs(state_after_step)), atol))
     # step continues after filter
     f2 = discretize(r, TS, method, **kw)
     f2.filter(x[:1000])
     y_mixed = np.array([f2.step(v) for v in x[1000:]])
-    np.testing.assert_allclose(y_mixed, y_step[1000:], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(y_mixed, y_step[1000:], rtol=0, atol=atol)
 
 
 @pytest.mark.parametrize("r, method, kw", CASES)
@@ -212,14 +229,19 @@ def test_state_space_has_same_time_and_frequency_response(r, method, kw):
         y_ss = (C @ xs + D * v)[0, 0]
         y = f.step(v)
         xs = A @ xs + B * v
+        # Python step vs (A, B, C, D) by numpy: other order, poles near/at 1 accumulate ~ n eps; 1e-9 is generous
         assert y == pytest.approx(y_ss, rel=1e-9, abs=1e-9 * (1 + abs(y)))
     np.testing.assert_allclose(f.state, xs.ravel(), rtol=1e-9, atol=1e-9 * (1 + np.max(np.abs(xs))))
     # frequency
     w = np.logspace(1, 4, 25)
     h_ss = np.array([(C @ np.linalg.solve(np.exp(1j * wi * TS) * np.eye(k) - A, B) + D)[0, 0] for wi in w])
+    # resolvent solve vs the sections' rational evaluation: relative error ~ n eps cond(zI - A), with
+    # cond ~ 1/|z - p| for poles near z = 1 and w ts >= 1.25e-3: a generous rtol 1e-7
     np.testing.assert_allclose(h_ss, f.freqresp(w), rtol=1e-7)
     # poles of the realization are the filter's poles
     if k:
+        # a k-fold pole at z = 1 (integer part, k <= 2 here) is a Jordan block: eig perturbs it by
+        # ~ (eps ||A||)^(1/k) ~ 1e-8 (simple poles: eig_tol ~ 1e-12); roots of the sections likewise
         np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(f.poles), atol=1e-6)
 
 
@@ -313,5 +335,11 @@ def test_gl_fft_block_path_equals_direct_blocks():
     s_fft = f.state
     f.reset()
     y_direct = np.concatenate([f.filter(x[i:i + 1000]) for i in range(0, x.size, 1000)])
-    np.testing.assert_allclose(y_fft, y_direct, rtol=0, atol=1e-12 * np.max(np.abs(y_direct)))
+    # FFT convolution: normwise error ~ C log2(n) eps ||x|| ||w|| (fft_tol, bounds every sample) vs
+    # the direct 1000-term sums: n eps sum|w x| (reduction_tol); together 1.5e-13 here, 5x the old
+    # 1e-12 of the output scale (27); a block mis-alignment errs by O(scale)
+    w = gl_weights(-0.75, 1000) * TS ** 0.75
+    atol = fft_tol(x.size + w.size, float(np.linalg.norm(x) * np.linalg.norm(w))) + reduction_tol(
+        w.size, float(np.max(np.convolve(np.abs(x), np.abs(w))[: x.size])))
+    np.testing.assert_allclose(y_fft, y_direct, rtol=0, atol=atol)
     np.testing.assert_array_equal(s_fft, f.state)

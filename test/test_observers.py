@@ -9,6 +9,7 @@ from scipy.linalg import expm
 from ifoadrc_core.controllers import ADRCConfig, ADRCController
 from ifoadrc_core.observers import ESOConfig, binomial_gains, continuous_freqresp, make_observer, ss_freqresp
 from ifoadrc_core.plants import LTIPlantParams, zoh_matrices
+from tolerances import reduction_tol, spectral_radius_tol
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -118,6 +119,9 @@ def test_io_eso_is_the_exact_zoh_of_the_linear_eso():
     big = np.zeros((5, 5))
     big[:3, :3], big[:3, 3:] = Ac * TS, Bc * TS
     E = expm(big)
+    # the observer runs this same scipy expm on the same augmented matrix (one code path: bit-identical
+    # on every kernel), so this checks the ESO matrices Ac, Bc, not rounding; an independent path
+    # would need atol ~ C eps ||E||_1 = 1e-10 for the small entries (||E||_1 = 3.8e4)
     np.testing.assert_allclose(A, E[:3, :3], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(B, E[:3, 3:], rtol=1e-12, atol=1e-14)
     assert np.all(D == 0.0)
@@ -151,7 +155,10 @@ def test_step_estimate_update_use_the_composed_state_space():
     for _ in range(50):
         u, y = rng.standard_normal(2)
         z = obs.step(u, y)
-        np.testing.assert_allclose(z, C @ x + D @ [u, y], rtol=1e-12, atol=1e-12)
+        # the observer's own update vs this re-evaluation of (A, B, C, D): another grouping of the
+        # same sums, rounding n eps sum |terms| (reduction_tol) on top of rtol 1e-12
+        atol = max(1e-12, reduction_tol(x.size + 2, float(np.max(np.abs(C) @ np.abs(x) + np.abs(D) @ np.abs([u, y])))))
+        np.testing.assert_allclose(z, C @ x + D @ [u, y], rtol=1e-12, atol=atol)
         x = A @ x + B @ [u, y]
     obs.reset()
     assert np.all(obs.x == 0)
@@ -209,7 +216,8 @@ def test_ifo_closed_loop_is_discrete_stable(method, realization):
     phi, gam = zoh_matrices(LTIPlantParams(a=(0.0, A_O), b=B0, ts_s=TS))
     gb, cp = (gam * B0)[:, None], np.array([[1.0, 0.0]])
     Acl = np.block([[phi + gb @ D[:, [1]] @ cp, gb @ C], [B[:, [1]] @ cp, A]])
-    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0 - 1e-6
+    # a stability margin (1 - rho ~ 2e-3), not a comparison; rounding (spectral_radius_tol) is < 1e-9
+    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0 - max(1e-6, spectral_radius_tol(Acl))
 
 
 # ------------------------------------------------------------------------------- rejected alternatives
@@ -245,8 +253,10 @@ def test_strictly_proper_alternatives_fail_and_the_chosen_realization_does_not()
     """Documented in ifoadrc_core.observers: making row n strictly proper (so that u[k] could not
     reach the estimates of sample k) makes the observer with an independent u unstable (|z| ~ 239),
     and making every row strictly proper destabilizes the closed loop (|z| ~ 2.1)."""
-    rho = {(v, c): np.max(np.abs(np.linalg.eigvals(_ifo_variant(v, c))))
-           for v in ("chosen", "row_n_strictly_proper", "all_strictly_proper") for c in (False, True)}
-    assert rho["chosen", False] <= 1.0 + 1e-9 and rho["chosen", True] <= 1.0 + 1e-9  # plant integrator
+    loops = {(v, c): _ifo_variant(v, c) for v in ("chosen", "row_n_strictly_proper", "all_strictly_proper")
+             for c in (False, True)}
+    rho = {key: np.max(np.abs(np.linalg.eigvals(a))) for key, a in loops.items()}
+    # the plant integrator is an eigenvalue at exactly 1, computed to within kappa eps ||A_bal||
+    assert all(rho["chosen", c] <= 1.0 + spectral_radius_tol(loops["chosen", c]) for c in (False, True))
     assert rho["row_n_strictly_proper", False] > 10.0
     assert rho["all_strictly_proper", True] > 1.5
