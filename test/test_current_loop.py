@@ -42,6 +42,8 @@ def test_locked_rotor_step_equals_the_discrete_closed_loop(delay):
         den = np.polymul(den, [1.0, 0.0])
     cl_den = np.polyadd(den, num)
     _, y = signal.dstep((num, cl_den, TS), n=401)
+    # dstep (tf2ss + matrix recursion) vs the plant/PI objects: other order, stable loop (rounding
+    # ~ 400 eps |i| at most = 1e-13 for |i| ~ 1); 1e-9 generous, a wrong delay is O(0.1)
     assert np.max(np.abs(x[:, 1] - np.squeeze(y)[1:])) < 1e-9
     # and the frequency-response helper agrees with the transfer function
     w = np.array([42.0, 700.0, 3000.0])

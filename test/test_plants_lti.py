@@ -6,6 +6,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams, zoh_matrices
+from tolerances import EPS, reduction_tol
 
 TS = 1.0 / 8000.0
 A_O, B = 26.08, 383.635
@@ -18,7 +19,9 @@ def test_section5_step_response_equals_the_analytic_one():
     y = np.array([plant.output] + [plant.step(1.0) for _ in range(n)])
     t = np.arange(n + 1) * TS
     exact = B / A_O * (t - (1.0 - np.exp(-A_O * t)) / A_O)
-    assert np.max(np.abs(y - exact)) <= 1e-11 * np.max(np.abs(exact))
+    # the plant integrator accumulates each step's rounding: <= n eps max|y| (reduction_tol) = 9e-13
+    # relative for n = 4000; 1e-11 leaves 10x
+    assert np.max(np.abs(y - exact)) <= max(1e-11, reduction_tol(n, 1.0, C=10.0)) * np.max(np.abs(exact))
 
 
 def test_third_order_plant_matches_partial_fractions_and_scipy_zoh():
@@ -29,12 +32,16 @@ def test_third_order_plant_matches_partial_fractions_and_scipy_zoh():
     y = np.array([plant.output] + [plant.step(1.0) for _ in range(n)])
     t = np.arange(n + 1) * 0.01
     exact = 1 / 3 - np.exp(-t) + np.exp(-2 * t) - np.exp(-3 * t) / 3
+    # stable plant (slowest mode 100 steps): rounding accumulates over ~100 steps, ~100 eps |y| = 7e-15
     assert np.max(np.abs(y - exact)) <= 1e-12
     phi, gam = zoh_matrices(p)
     A, Bc, C, D = p.continuous_ss()
     Ad, Bd, *_ = cont2discrete((A, Bc, C, D), 0.01, method="zoh")
-    np.testing.assert_allclose(phi, Ad, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(gam * p.b, Bd[:, 0], rtol=1e-12, atol=1e-15)
+    # zoh_matrices vs scipy's expm: both accurate to a few eps ||Ad|| normwise, so the small entries
+    # (~1e-6) need an absolute bound of C eps ||Ad||_1 (2.2e-15; the old 1e-15 was ~4 eps)
+    atol = 10 * EPS * np.linalg.norm(Ad, 1)
+    np.testing.assert_allclose(phi, Ad, rtol=1e-12, atol=atol)
+    np.testing.assert_allclose(gam * p.b, Bd[:, 0], rtol=1e-12, atol=10 * EPS * np.linalg.norm(Bd, 1))
 
 
 def test_sample_convention_output_then_step():
@@ -44,6 +51,8 @@ def test_sample_convention_output_then_step():
     assert y1 == plant.output and plant.t_s == TS
     # one sample of ZOH u = 1 from rest
     exact = B / A_O * (TS - (1.0 - math.exp(-A_O * TS)) / A_O)
+    # y1 = 3.0e-6; the formula cancels TS against (1 - exp(-a TS))/a: exp's last bit costs B/a^2 eps
+    # = 1.3e-16 absolute, the plant's ZOH gain as much; 1e-15 is ~8x that
     assert abs(y1 - exact) <= 1e-15
     plant.reset()
     assert plant.output == 0.0 and plant.t_s == 0.0
@@ -58,8 +67,12 @@ def test_input_disturbance_enters_at_the_mth_derivative():
         ya = a.step(0.3 if k * TS >= 0.01 else 0.0)
         yb = b.step(0.0, d=B * 0.3 if k * TS >= 0.01 else 0.0)
         yc = c.step(0.0)
-        assert ya == pytest.approx(yb, rel=1e-14, abs=1e-16)
-        assert ya == pytest.approx(yc, rel=1e-14, abs=1e-16)
+        # u = 0.3 vs d = b 0.3: the inputs differ by one rounding (a constant relative error <= eps); the
+        # state updates are the same operations on states that differ in the last bits, accumulated by
+        # the integrator over k steps (<= k eps relative): reduction_tol(k, 1) relative, >= 1e-14
+        rel = max(1e-14, reduction_tol(k + 1, 1.0))
+        assert ya == pytest.approx(yb, rel=rel, abs=1e-16)
+        assert ya == pytest.approx(yc, rel=rel, abs=1e-16)
 
 
 def test_output_disturbance_adds_to_the_measurement_only():
@@ -68,6 +81,7 @@ def test_output_disturbance_adds_to_the_measurement_only():
     assert dist.output == 0.25
     for _ in range(100):
         yc, yd = clean.step(1.0), dist.step(1.0)
+        # identical states (asserted below); yd = y + 0.25 rounds once at |y| <= 0.1: <= eps |yd|
         assert yd - yc == pytest.approx(0.25, abs=1e-14)
     np.testing.assert_array_equal(clean.state, dist.state)
     step_d = LTIPlant.section5(TS, disturbance_side="output")
@@ -85,6 +99,8 @@ def test_batch_plant_equals_per_plant_loop():
         d = rng.standard_normal(7)
         yb = batch.step(u, d)
         ys = [pl.step(ui, di) for pl, ui, di in zip(singles, u, d)]
+        # vectorized vs per-plant arithmetic (same formulas, numpy vs scalar order): a few eps per step,
+        # integrator accumulation over 300 steps <= 300 eps = 7e-14 relative; rtol 1e-12
         np.testing.assert_allclose(yb, ys, rtol=1e-12, atol=1e-14)
 
 

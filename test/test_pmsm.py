@@ -30,6 +30,9 @@ def test_locked_rotor_current_step_is_the_rl_response(integrator):
     t = TS * np.arange(1, n + 1)
     i_d = 20.0 / motor.rs_ohm * (1 - np.exp(-t * motor.rs_ohm / motor.ld_H))
     i_q = 30.0 / motor.rs_ohm * (1 - np.exp(-t * motor.rs_ohm / motor.lq_H))
+    # etd2 is exact for this linear RL case: rounding only, accumulated over the RL time constant
+    # (L / (R ts) = 30 steps): ~30 eps |i| = 2e-14, and the closed form's 1 - exp() a few eps |i|;
+    # 3e-12 leaves 100x. rk4: its truncation error (h R / L)^5 / 120 per step sets 1e-7
     tol = 1e-12 if integrator == "etd2" else 1e-7
     assert np.max(np.abs(x[:, 0] - i_d)) < tol * 3
     assert np.max(np.abs(x[:, 1] - i_q)) < tol * 3
@@ -56,6 +59,8 @@ def test_free_acceleration_with_imposed_current(b):
     else:
         w_ref = kt * iq / j * t
         th_ref = 0.5 * kt * iq / j * t ** 2
+    # exact discretization (etd2) of a linear mechanical part: n = 4000 steps of rounding accumulate
+    # <= n eps = 9e-13 relative (reduction_tol), the closed forms a few eps; 1e-9 is generous
     assert np.max(np.abs(np.array(w) - w_ref)) < 1e-9 * np.max(w_ref)
     assert np.max(np.abs(np.array(th) - th_ref)) < 1e-9 * np.max(th_ref)
 
@@ -117,6 +122,8 @@ def test_computation_delay_shifts_the_input_by_one_tick():
     for k in range(299):
         a.step(cmds[k])
         b.step(cmds[k + 1])
+        # the same commands one tick later: the same arithmetic up to the plant time t (|i_q| <= 5 A,
+        # so 1e-12 ~ 1000 eps of it)
         assert b.i_q_A == pytest.approx(a.i_q_A, rel=0, abs=1e-12) or k == 0
     assert b.applied_voltage_V == (cmds[298].u_d_V, cmds[298].u_q_V)
 
@@ -180,7 +187,7 @@ def test_coulomb_friction_sticks_and_breaks_away():
     n = 400
     for _ in range(n):
         p.step(CurrentCommand(0.0, 0.3 / kt))
-    assert p.omega_m_rad_s == pytest.approx(0.2 / motor.j_kg_m2 * n * TS, rel=1e-9)
+    assert p.omega_m_rad_s == pytest.approx(0.2 / motor.j_kg_m2 * n * TS, rel=1e-9)  # n eps accumulation: 1e-13
     # coasting down with friction: stops and stays
     for _ in range(4000):
         p.step(CurrentCommand(0.0, 0.0))
@@ -220,7 +227,7 @@ def test_inverter_disabled():
 def test_default_motor_matches_eq_45_and_units():
     num, den = speed_loop_plant()
     (b_ref,), (_, a1_ref, a0_ref) = PAPER_SPEED_LOOP_PLANT
-    assert num[0] == pytest.approx(b_ref, rel=1e-12)
+    assert num[0] == pytest.approx(b_ref, rel=1e-12)  # a few scalar products of the motor constants
     assert den[1] == pytest.approx(a1_ref, rel=2e-3)
     assert den[2] == pytest.approx(a0_ref, rel=2e-3)
     assert speed_loop_b0(iq_unit="pu") == pytest.approx(9.9 * 2380.9)

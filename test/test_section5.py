@@ -24,6 +24,9 @@ def test_simulation_equals_composed_linear_loop(alg):
     lin = ADRCController(S5.controller_config(cfg, alg, 1.0, "irid", "faithful")).linear_realization()
     Acl, Bcl, Ccl, Dcl = A.feedback_compose(lin, A.plant_ss_zoh(cfg.b, (0.0, cfg.a_o), cfg.ts_s))
     _, out, _ = signal.dlsim((Acl, Bcl, Ccl, Dcl, cfg.ts_s), np.ones(t.size))
+    # dlsim's matrix recursion vs the per-sample objects: other order, n eps sum|terms| per step; the
+    # loop is stable, so rounding does not grow past its slow modes; u = sum c_i x_i cancels gains up
+    # to w_o^3, hence relative to max|u|. Both bounds are > 1e4x the rounding, < the 1e-3 of a wrong law
     assert np.max(np.abs(out[:, 0] - y)) < 1e-9
     assert np.max(np.abs(out[:, 1] - u)) < 1e-7 * max(1.0, np.max(np.abs(u)))
 
@@ -64,6 +67,7 @@ def test_reduced_study_schema(tmp_path):
     # fluctuation = (max - min) of the table's peaks
     for alg in ("io", "fo", "ifo"):
         peaks = [r["peak"] for r in res["table"] if r["algorithm"] == alg]
+        # the same floats and one subtraction, whatever the order: exact to the rounding of |peak| ~ 1
         assert res["overshoot_fluctuation"][alg] == pytest.approx(max(peaks) - min(peaks), abs=1e-12)
     # steady state of every loop, with the integral-action verdict
     for key in ("continuous", "irid", "oustaloup"):

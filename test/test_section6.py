@@ -36,6 +36,7 @@ def test_engine_equals_the_linear_discrete_loop_with_an_ideal_current_loop(alg):
     tr = run_scenario(sc)
     y_engine = tr.speed_rpm[::2] / 1200.0
     y_lin = linear_prediction(sc.servo.speed_loop, 100.0 / 1200.0, y_engine.size)
+    # scheduling check: a scheduling error is O(1) of the step; rounding of the two recursions ~1e-12
     assert np.max(np.abs(y_engine - y_lin)) < 1e-5 * (100.0 / 1200.0)
 
 
@@ -66,6 +67,8 @@ def test_amperes_and_per_unit_outputs_are_the_same_loop():
     assert section6_adrc_config("ifo", iq_unit="pu").eso.b0 == pytest.approx(9.9 * speed_loop_b0())
     a = run_scenario(section6_scenario("ifo", 1.0, duration_s=0.05))
     b = run_scenario(section6_scenario("ifo", 1.0, duration_s=0.05, iq_unit="pu"))
+    # the same loop scaled by 9.9 (b0 and the output): each scaling rounds once (<= eps), then the
+    # IFO law's cancellation (gains up to w_o^3) and the feedback amplify it; rtol 1e-9 = 4.5e6 eps
     assert np.allclose(a.speed_rpm, b.speed_rpm, rtol=1e-9, atol=1e-9)
     assert np.allclose(a.i_q_ref_A, b.i_q_ref_A, rtol=1e-9, atol=1e-9)
 
