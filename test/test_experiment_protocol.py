@@ -156,6 +156,8 @@ def test_in_process_lti_protocol_matches_the_engine(tmp_path):
         n0 = round(0.01 * 8000)
         m = step_metrics(tr.t_s[n0:], tr.y[n0:], 1.0, t_step_s=tr.t_s[n0])
         for key in ("overshoot_pct", "peak", "rise_time_s", "steady_state_error", "iae", "itae"):
+            # the CLI runs this same engine and metrics code in a subprocess (one code path: identical
+            # on one machine); rel 1e-12 is not a rounding argument, a wrong run differs by >= 1e-3
             assert row[key] == pytest.approx(getattr(m, key), rel=1e-12, abs=1e-15), key
         peaks.append(m.peak)
     assert res["overshoot_fluctuation"]["ifo"] == pytest.approx(max(peaks) - min(peaks), rel=1e-12)

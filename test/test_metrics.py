@@ -1,4 +1,10 @@
-"""Step metrics against analytic first- and second-order responses; tables."""
+"""Step metrics against analytic first- and second-order responses; tables.
+
+Tolerances: the metrics interpolate and integrate sampled responses (elementwise numpy and
+scalar root solving, no BLAS), so the bounds are the grids' sampling/interpolation errors
+(h = 1e-5 s: abs 1e-8..2e-5 on times, rel 1e-6..1e-7 on integrals and overshoot), and rel
+1e-9..1e-12 where two metrics are the same numbers through one or two scalar operations.
+"""
 import math
 
 import numpy as np

@@ -107,14 +107,15 @@ def test_structure_files_and_registry(results):
 def test_irid_steady_state_error_is_one_minus_independent_dc_gain(results, alg):
     _, res, _ = results
     rows = {(r["algorithm"], r["method"], r["realization"]): r for r in res["integral_action"]}
+    dc_tols = {}
     for real in ("faithful", "integral"):
         Acl, Bcl, Ccl = _closed_loop(_lin(alg, "irid", real), B.b)
         dc = float((Ccl @ np.linalg.solve(np.eye(Acl.shape[0]) - Acl, Bcl))[0, 0])
         row = rows[(alg, "irid", real)]
         # two solves of I - A near-singular (poles ~1e-3 from z = 1, an integrator at z = 1): the DC
         # gain's componentwise conditioning (~2e6 integral, ~8e4 faithful) bounds the difference
-        dc_tol = functional_solve_tol(np.eye(Acl.shape[0]) - Acl, Bcl, Ccl)
-        assert row["steady_state_error"] == pytest.approx(1.0 - dc, rel=1e-6, abs=dc_tol)
+        dc_tols[real] = functional_solve_tol(np.eye(Acl.shape[0]) - Acl, Bcl, Ccl)
+        assert row["steady_state_error"] == pytest.approx(1.0 - dc, rel=1e-6, abs=dc_tols[real])
         # the study composes the loop another way (analysis.feedback_compose); the loop is non-normal
         # (balanced kappa of the dominant eigenvalue up to 1e4): kappa eps ||A|| rounding, not 1e-12
         assert row["spectral_radius"] == pytest.approx(np.max(np.abs(np.linalg.eigvals(Acl))),
@@ -123,7 +124,7 @@ def test_irid_steady_state_error_is_one_minus_independent_dc_gain(results, alg):
     assert not rows[(alg, "irid", "faithful")]["integral_action"]
     # exactly 0 for an integral loop; the computed value carries the DC solve's rounding (< dc_tol ~ 2e-7,
     # the faithful loop's 0.035 is 5 decades away)
-    assert abs(rows[(alg, "irid", "integral")]["steady_state_error"]) < dc_tol
+    assert abs(rows[(alg, "irid", "integral")]["steady_state_error"]) < dc_tols["integral"]
     assert rows[(alg, "irid", "integral")]["integral_action"]
     # the simulated step (1.5 s) ends at the DC gain for the fast IRID loops
     assert rows[(alg, "irid", "faithful")]["y_end"] == pytest.approx(1.0 - rows[(alg, "irid", "faithful")]
@@ -156,9 +157,12 @@ def test_characteristic_function_with_b_equals_loop_determinant():
         chi = A.evaluate(closed_loop_characteristic_b(loop), s)
         den = s ** loop.m + sum(a * s ** i for i, a in enumerate(loop.plant_a))
         ref = A.solve_loop_at(loop, s).m_det * den / loop.b0
+        # det by LU (refined solve, unrefined det: ~ n eps cond) vs a polynomial evaluation at |s| up to
+        # 3000 with coefficients up to 1e11: measured 7e-13, 1e-9 generous; a missing term is O(1)
         assert np.max(np.abs(chi / ref - 1)) < 1e-9
     nominal = B.loop("ifo")
     p, q = closed_loop_characteristic_b(nominal), A.closed_loop_characteristic(nominal)
+    # sums of products of positive parameters (no cancellation): a few eps (identical here)
     assert set(p) == set(q) and all(p[e] == pytest.approx(q[e], rel=1e-13) for e in q)
 
 
@@ -182,6 +186,10 @@ def test_y_over_u0_matches_hand_composed_loop(results):
         Acl, Bcl, Ccl = _closed_loop(lin, B.b, r_col=-1)  # kp = 0: the last input (r^(top)) is u0
         z = np.exp(1j * w * B.ts_s)
         p = np.array([(Ccl @ np.linalg.solve(zk * np.eye(Acl.shape[0]) - Acl, Bcl))[0, 0] for zk in z])
+        # resolvent solves of a badly scaled zI - A vs the study's operator solve. The componentwise
+        # first-order bound (functional_solve_tol) is useless here (Oustaloup's band-edge poles make
+        # zI - A nearly singular at low w: bound ~4e4 relative, IRID 5e-3); measured 1.2e-8 dB and
+        # 7e-8 deg (Oustaloup), 5e-10 dB (IRID): 1e-6 dB (1.2e-7 relative) / 1e-5 deg keep ~100x
         ratio = p / A.p_ifo(w, B.a_o, B.omega_o_rad_s, B.gamma, B.b, B.b0)
         assert np.allclose(20 * np.log10(np.abs(ratio)), r["ratio_db"], atol=1e-6)
         assert np.allclose(np.degrees(np.angle(ratio)), r["ratio_deg"], atol=1e-5)
@@ -201,6 +209,8 @@ def test_theorem_eso_counterexample_by_np_roots(results):
         c[19 - k] = v / (wo ** 0.2) ** k
     ang = math.degrees(np.min(np.abs(np.angle(np.roots(c)))))
     case = next(r for r in res["theorem_eso"]["cases"] if (r["m"], r["n"], r["gamma"]) == (3, 3, 0.8))
+    # np.roots (companion eig) of a degree-19 polynomial, scaled to unit root modulus: simple roots,
+    # angle error ~ kappa eps; 1e-6 deg = 1.7e-8 rad, the verdict margin (18 deg) is far larger
     assert case["min_arg_w_deg"] == pytest.approx(ang, abs=1e-6)
     assert case["required_deg"] == 18.0 and ang < 18.0 and not case["stable"]
     assert max(case["discrete_radius"].values()) > 1.0  # the implemented observer is unstable too
@@ -230,6 +240,8 @@ def test_high_frequency_gain_against_observer_response(results):
     num = -(cfg.kp * H[z1, 1] + H[q, 1] + H[z3, 1])
     den = B.b0 + cfg.kp * H[z1, 0] + H[q, 0] + H[z3, 0]
     row = next(r for r in res["high_frequency_gain"]["rows"] if r["algorithm"] == "ifo" and r["method"] == "irid 7")
+    # elementwise complex algebra of the same continuous responses (no solve): a few eps times the
+    # cancellation in den; rtol 1e-6 is generous, a wrong sign or term is O(1)
     assert np.allclose(row["continuous"], np.abs(num / den), rtol=1e-6)
     assert row["continuous"][w.tolist().index(5000.0)] > 1e4  # IFO's large high-frequency gain
     io = next(r for r in res["high_frequency_gain"]["rows"] if r["algorithm"] == "io")

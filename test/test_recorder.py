@@ -189,7 +189,9 @@ def test_stack_record_writes_a_self_describing_bag_of_the_real_nodes(procs, tmp_
     assert trace.estimates.shape == (steps // 2, 4) and recorded.shape == (steps // 2, 3)
     assert np.abs(recorded).max() > 1.0  # the speed step excited the observer
     relative = np.abs(trace.estimates[:, :3] - recorded).max(axis=0) / np.abs(recorded).max(axis=0)
-    assert np.all(relative < 1e-9), relative  # measured ~1e-12
+    # offline standalone ESO vs the controller's fused observer update: another grouping of the same
+    # sums (IFO gains up to w_o^3 cancel), relative to the largest estimate; measured ~1e-12
+    assert np.all(relative < 1e-9), relative
     from rosbags.highlevel import AnyReader
 
     with AnyReader([out]) as reader:

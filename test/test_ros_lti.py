@@ -64,6 +64,8 @@ def test_section5_plant_lockstep_equals_sample_loop(ros_procs):
             ys.append(y)
             us.append(u)
             plant.step(u, d)
+        # the nodes run these same Python objects (float64 on the wire, exact); the tolerance is
+        # not needed for rounding on one machine and a lost or doubled sample is an O(1) change
         np.testing.assert_allclose([v["y"] for _, v in rows], ys, rtol=1e-9, atol=1e-12)
         cmds = unique_by_stamp(col.decoded("command"))
         np.testing.assert_allclose([v["u"] for _, v in cmds], us, rtol=1e-9, atol=1e-12)

@@ -102,6 +102,7 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
         ref = PMSM(None, SensorParams(speed_filter_tc_s=0.01), 62.5e-6)
         for k in range(32):
             m = ref.measure()
+            # the plant node runs this same PMSM object; float64 on the wire (exact)
             np.testing.assert_allclose([rows[k][n] for n in ("speed_raw_rpm", "i_d_A", "i_q_A")],
                                        [m.speed_raw_rpm, m.i_d_A, m.i_q_A], rtol=1e-9, atol=1e-12)
             ref.step(None if k == 5 else VoltageCommand(0.0, 30.0))  # inverter off for the missing tick

@@ -1,5 +1,9 @@
 """Scoring (ifoadrc_core.scoring): analytic step responses, segmentation at reference steps,
-parameter changes and gaps, labels, gain groups, the bag glue, and the in-process engine."""
+parameter changes and gaps, labels, gain groups, the bag glue, and the in-process engine.
+
+Tolerances: sampling bounds derived in place (peak: |y''| h^2 / 2; times: one sample h), and
+rel 1e-12 where a value is the same floats through one scalar operation (max - min, a scaling);
+bag vs trace scoring reads the same float64 values back bit for bit (==)."""
 from __future__ import annotations
 
 import math

@@ -83,7 +83,7 @@ def functional_solve_tol(M, b, c, C: float = C_DEFAULT) -> float:
     integrator, 5e8 balanced); GEPP is componentwise backward stable in practice, |dM| <~ n eps |M|,
     |db| <~ eps |b|, so to first order |d(c^T x)| <= n eps |c^T M^-1| (|M| |x| + |b|) (Skeel's
     componentwise condition, invariant under row and column scaling), times C."""
-    M, b, c = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (M, b, c))
+    M, b, c = (np.atleast_2d(np.asarray(v)) for v in (M, b, c))
     x = np.linalg.solve(M, b)
     y = np.abs(np.linalg.solve(M.T, c.T)).T  # |c^T M^-1|
     return float(C * M.shape[0] * EPS * np.max(y @ (np.abs(M) @ np.abs(x) + np.abs(b))))
