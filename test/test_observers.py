@@ -9,7 +9,7 @@ from scipy.linalg import expm
 from ifoadrc_core.controllers import ADRCConfig, ADRCController
 from ifoadrc_core.observers import ESOConfig, binomial_gains, continuous_freqresp, make_observer, ss_freqresp
 from ifoadrc_core.plants import LTIPlantParams, zoh_matrices
-from tolerances import reduction_tol, spectral_radius_tol
+from tolerances import reduction_tol, solve_entry_rtol, spectral_radius_tol
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -79,18 +79,52 @@ def test_fo_needs_only_the_first_rule_and_io_has_order_one():
 
 # ------------------------------------------------------------------------------- continuous law
 
+def _law_rtol(c, w):
+    """Per-entry relative tolerance (rows z_1..z_(n+1), q; columns u, y; frequency last) for
+    ``continuous_freqresp``, a plain LU solve of the law s^rho z_i = z_(i+1) + beta_i (y - z_1)
+    (+ b0 u, + q in row n) per frequency. Its entries span 1 .. w_o^3 against |s^rho| ~ 0.2 at
+    0.1 rad/s: the componentwise condition reaches ~1e8 there, and another BLAS kernel
+    (OPENBLAS_CORETYPE=Prescott) moved the result by 1.5e-8 relative, so a fixed rtol of 1e-9
+    (the closed forms themselves round ~1e-15) is not justified at low w; solve_entry_rtol is."""
+    n, rho = c.n, c.rho
+    sr = S(w, rho)
+    k = n + 2
+    M = np.zeros((w.size, k, k), dtype=complex)
+    R = np.zeros((w.size, k, 2), dtype=complex)
+    for i in range(n + 1):
+        M[:, i, i] += sr
+        if i < n:
+            M[:, i, i + 1] -= 1.0
+        M[:, i, 0] += c.betas[i]
+        R[:, i, 1] = c.betas[i]
+    R[:, n - 1, 0] = c.b0
+    M[:, n + 1, n + 1] = 1.0
+    if c.kind == "ifo":
+        M[:, n - 1, n + 1] -= 1.0
+        M[:, n + 1, n - 1] = -(sr - S(w, c.chi))
+    return np.maximum(1e-9, np.moveaxis(np.nan_to_num(solve_entry_rtol(M, R), nan=0.0, posinf=0.0), 0, -1))
+
+
+def _close(actual, desired, rtol):
+    """|actual - desired| <= rtol |desired| entrywise, rtol an array (assert_allclose takes scalars)."""
+    err = np.abs(actual - desired) / (rtol * np.abs(desired))
+    assert np.all(err <= 1.0), f"max error {np.max(err):.3g} x its tolerance at index {np.argmax(err)}"
+
+
 def test_continuous_ifo_law_equals_the_paper_eq_57():
     w = np.logspace(-1, 4, 40)
     s, Sg = 1j * w, S(w, G)
     den = s ** 2 * Sg + 3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3
     H = continuous_freqresp(cfg(), w)  # rows z1, z2, z3, q; columns u, y
-    np.testing.assert_allclose(H[0, 1], (3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[0, 0], B0 * Sg / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 1], (3 * WO ** 2 * Sg ** 2 + WO ** 3 * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 1], WO ** 3 * s ** 2 / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 0], -B0 * WO ** 3 / den, rtol=1e-9)
-    np.testing.assert_allclose(H[3], (Sg - S(w, 2 - G)) * H[1], rtol=1e-9)  # Q = (s^g - s^(2-g)) Z2
+    tol = _law_rtol(cfg(), w)  # 5e-6 at 0.1 rad/s, 5e-8 at 1 rad/s, the old 1e-9 from 10 rad/s on
+    _close(H[0, 1], (3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, tol[0, 1])
+    _close(H[0, 0], B0 * Sg / den, tol[0, 0])
+    _close(H[1, 1], (3 * WO ** 2 * Sg ** 2 + WO ** 3 * Sg) / den, tol[1, 1])
+    _close(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, tol[1, 0])
+    _close(H[2, 1], WO ** 3 * s ** 2 / den, tol[2, 1])
+    _close(H[2, 0], -B0 * WO ** 3 / den, tol[2, 0])
+    # Q = (s^g - s^(2-g)) Z2: H[3] is computed by the same solve (q is an unknown), so the tolerance of q
+    _close(H[3], (Sg - S(w, 2 - G)) * H[1], tol[3] + tol[1])
 
 
 def test_continuous_fo_law_equals_eq_57_1_with_corrected_z3():
@@ -98,11 +132,12 @@ def test_continuous_fo_law_equals_eq_57_1_with_corrected_z3():
     Sg = S(w, G)
     den = (Sg + WO) ** 3
     H = continuous_freqresp(cfg("fo"), w)
-    np.testing.assert_allclose(H[0, 1], (3 * WO * Sg ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 0], -B0 * WO ** 3 / den, rtol=1e-9)
+    tol = _law_rtol(cfg("fo"), w)
+    _close(H[0, 1], (3 * WO * Sg ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, tol[0, 1])
+    _close(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, tol[1, 0])
+    _close(H[2, 0], -B0 * WO ** 3 / den, tol[2, 0])
     # eq_57_1 prints w_o^3 s^2 Y for Z3 (copied from eq_57); the FO-ESO gives w_o^3 s^(2 gamma) Y
-    np.testing.assert_allclose(H[2, 1], WO ** 3 * Sg ** 2 / den, rtol=1e-9)
+    _close(H[2, 1], WO ** 3 * Sg ** 2 / den, tol[2, 1])
     assert np.all(H[3] == 0)
 
 

@@ -115,7 +115,7 @@ def test_batch_equals_single_runs():
     par = run_batch(scs, processes=2)
     for sc, tb, tp in zip(scs, batch, par):
         single = run_scenario(sc)
-        for col in single.columns:
+        for col in single.columns:  # one code path (in this process or a worker): bit-identical
             assert np.array_equal(single[col], tb[col], equal_nan=True)
             assert np.array_equal(single[col], tp[col], equal_nan=True)
 
@@ -237,6 +237,10 @@ def test_vectorized_batch_equals_single_runs_to_rounding():
         ts = run_scenario(sc)
         assert set(ts.columns) == set(tv.columns)
         for col in ("speed_rpm", "speed_true_rpm", "i_q_true_A", "u_q_V", "cmd_u_d_V", "i_q_ref_A", "angle_rad"):
+            # batch arrays vs scalar objects: the same formulas in another order (numpy over the batch,
+            # matrix products), a few eps per tick, amplified by the loops' gains (IFO up to w_o^3) and
+            # 1000 ticks of feedback; 1e-7 of the column's scale. (A flip of one encoder count, 6e-4 rad,
+            # would show; a last-bit difference crosses a count boundary with chance ~2e-12 per tick.)
             scale = np.max(np.abs(ts[col])) + 1e-12
             assert np.max(np.abs(tv[col] - ts[col])) < 1e-7 * scale, col
     with pytest.raises(ValueError, match="not vectorizable: a scenario logs observer estimates"):

@@ -89,6 +89,19 @@ def functional_solve_tol(M, b, c, C: float = C_DEFAULT) -> float:
     return float(C * M.shape[0] * EPS * np.max(y @ (np.abs(M) @ np.abs(x) + np.abs(b))))
 
 
+def solve_entry_rtol(M, B, C: float = C_DEFAULT) -> np.ndarray:
+    """Relative tolerance for each entry of X = M^-1 B (M may be a stack (..., n, n)) computed two
+    ways (a closed form, another LAPACK kernel): with GEPP's componentwise backward error
+    |dM| <~ n eps |M|, |dB| <~ eps |B|, to first order |dX| <= n eps |M^-1| (|M| |X| + |B|), so
+    C n eps (|M^-1| (|M| |X| + |B|)) / |X| entrywise. Unlike n eps cond(M) this is invariant under
+    row and column scaling, and it is large exactly where an entry cancels (small |X_ij|)."""
+    M, B = np.asarray(M), np.asarray(B)
+    X = np.linalg.solve(M, B)
+    bound = np.abs(np.linalg.inv(M)) @ (np.abs(M) @ np.abs(X) + np.abs(B))
+    with np.errstate(divide="ignore", invalid="ignore"):  # an exact-zero entry has no relative tolerance
+        return C * M.shape[-1] * EPS * bound / np.abs(X)
+
+
 def reduction_tol(n: int, scale: float, C: float = 2.0) -> float:
     """Absolute tolerance for a sum (dot product, matrix-vector row, recursive filter step) of n
     terms evaluated in another order or blocking: each order errs by <= gamma_(n-1) sum |x_i|
