@@ -137,11 +137,18 @@ def test_ifo_b_limits_bracket_stable_and_unstable(results):
     up = lim[("discrete, irid 7", "eigenvalues")]["upper"]
     assert up["unstable"] / up["stable"] - 1 <= CFG.limit_rtol
     lin = _lin("ifo")
-    rho = [np.max(np.abs(np.linalg.eigvals(_closed_loop(lin, x * B.b0)[0]))) for x in (up["stable"], up["unstable"])]
-    assert rho[0] < 1.0 < rho[1]
+    loops = [_closed_loop(lin, x * B.b0)[0] for x in (up["stable"], up["unstable"])]
+    rho = [np.max(np.abs(np.linalg.eigvals(a))) for a in loops]
+    # the 1e-6 bracket puts rho within ~7e-8 of 1: resolvable only because the eigenvalue rounding
+    # (spectral_radius_tol, ~2e-11) is 3 decades smaller; the verdict must hold beyond it
+    assert rho[0] < 1.0 - spectral_radius_tol(loops[0]) and rho[1] > 1.0 + spectral_radius_tol(loops[1])
     assert 1.06 < up["stable"] < 1.07
+    # gain-margin estimate vs the eigenvalue bracket: two methods, agreeing to the bracket width and the
+    # margin's frequency-grid refinement, not to rounding
     assert lim[("discrete, irid 7", "gain")]["upper"]["estimate"] == pytest.approx(up["stable"], rel=1e-5)
     cont = lim[("continuous, exact s^gamma", "roots")]["upper"]
+    # roots of the polynomial in w = s^(1/4) (companion eig, scaled to unit root modulus): the bracket
+    # puts the angles 6e-6 / 3e-5 deg from 22.5, far above the rounding of simple, scaled roots
     assert _section5_min_arg_deg(cont["stable"]) > 22.5 > _section5_min_arg_deg(cont["unstable"])
     assert lim[("continuous, exact s^gamma", "gain")]["upper"]["estimate"] == pytest.approx(cont["stable"], rel=1e-5)
     assert lim[("continuous, exact s^gamma", "roots")]["lower"]["stable"] is None  # stable down to the scan bound
