@@ -59,6 +59,8 @@ def test_record_score_equals_the_in_process_metrics(ros_env, tmp_path):
         if value is None:
             assert row[key] is None, key
         else:
+            # stack (bag, scored offline) vs in-process: the same engine objects and metrics code; a
+            # same-path check (the tolerance is no rounding argument), a wrong tick is >= 1e-4
             assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
     cost = res["runs"][0]
     assert cost["exit_code"] == 0 and cost["startup_s"] > 0 and cost["steps_per_s"] > 0

@@ -161,6 +161,7 @@ def test_observer_mode_writes_the_core_estimates(procs, tmp_path):
                                 SignalRef("/controller/u", "position", index=0))
     assert table.shape == (n, 3 + 4)
     np.testing.assert_array_equal(table[:, 1], y) and np.testing.assert_array_equal(table[:, 2], u)
+    # the replay node runs observer_replay itself: one code path; rtol 1e-15 only for the CSV text round trip
     np.testing.assert_allclose(table[:, 3:], trace.estimates, rtol=1e-15, atol=0)
     assert f"published {n} messages" in procs.output(rep)
 

@@ -28,6 +28,8 @@ def _assert_equal_to_engine(rows, trace, n):
         ros = np.array([v[name] for _, v in rows])
         ref = trace[name][:n]
         scale = max(1.0, float(np.max(np.abs(ref))))
+        # the nodes run the engine's Python objects (float64 on the wire, exact): a same-path check,
+        # the tolerance is no rounding argument; a lost, doubled or late tick is an O(1e-3) change
         np.testing.assert_allclose(ros, ref, rtol=1e-9, atol=1e-9 * scale, err_msg=name)
 
 
