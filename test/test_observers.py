@@ -10,6 +10,7 @@ from ifoadrc_core.controllers import ADRCConfig, ADRCController
 from ifoadrc_core.observers import ESOConfig, LinearNetwork, binomial_gains, continuous_freqresp, fractional_ss, make_observer
 from ifoadrc_core.plants import LTIPlantParams, zoh_matrices
 from ifoadrc_core.statespace import delay_feedthrough, ss_freqresp
+from tolerances import reduction_tol, solve_entry_rtol, spectral_radius_tol
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -79,18 +80,52 @@ def test_fo_needs_only_the_first_rule_and_io_has_order_one():
 
 # ------------------------------------------------------------------------------- continuous law
 
+def _law_rtol(c, w):
+    """Per-entry relative tolerance (rows z_1..z_(n+1), q; columns u, y; frequency last) for
+    ``continuous_freqresp``, a plain LU solve of the law s^rho z_i = z_(i+1) + beta_i (y - z_1)
+    (+ b0 u, + q in row n) per frequency. Its entries span 1 .. w_o^3 against |s^rho| ~ 0.2 at
+    0.1 rad/s: the componentwise condition reaches ~1e8 there, and another BLAS kernel
+    (OPENBLAS_CORETYPE=Prescott) moved the result by 1.5e-8 relative, so a fixed rtol of 1e-9
+    (the closed forms themselves round ~1e-15) is not justified at low w; solve_entry_rtol is."""
+    n, rho = c.n, c.rho
+    sr = S(w, rho)
+    k = n + 2
+    M = np.zeros((w.size, k, k), dtype=complex)
+    R = np.zeros((w.size, k, 2), dtype=complex)
+    for i in range(n + 1):
+        M[:, i, i] += sr
+        if i < n:
+            M[:, i, i + 1] -= 1.0
+        M[:, i, 0] += c.betas[i]
+        R[:, i, 1] = c.betas[i]
+    R[:, n - 1, 0] = c.b0
+    M[:, n + 1, n + 1] = 1.0
+    if c.kind == "ifo":
+        M[:, n - 1, n + 1] -= 1.0
+        M[:, n + 1, n - 1] = -(sr - S(w, c.chi))
+    return np.maximum(1e-9, np.moveaxis(np.nan_to_num(solve_entry_rtol(M, R), nan=0.0, posinf=0.0), 0, -1))
+
+
+def _close(actual, desired, rtol):
+    """|actual - desired| <= rtol |desired| entrywise, rtol an array (assert_allclose takes scalars)."""
+    err = np.abs(actual - desired) / (rtol * np.abs(desired))
+    assert np.all(err <= 1.0), f"max error {np.max(err):.3g} x its tolerance at index {np.argmax(err)}"
+
+
 def test_continuous_ifo_law_equals_the_paper_eq_57():
     w = np.logspace(-1, 4, 40)
     s, Sg = 1j * w, S(w, G)
     den = s ** 2 * Sg + 3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3
     H = continuous_freqresp(cfg(), w)  # rows z1, z2, z3, q; columns u, y
-    np.testing.assert_allclose(H[0, 1], (3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[0, 0], B0 * Sg / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 1], (3 * WO ** 2 * Sg ** 2 + WO ** 3 * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 1], WO ** 3 * s ** 2 / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 0], -B0 * WO ** 3 / den, rtol=1e-9)
-    np.testing.assert_allclose(H[3], (Sg - S(w, 2 - G)) * H[1], rtol=1e-9)  # Q = (s^g - s^(2-g)) Z2
+    tol = _law_rtol(cfg(), w)  # 5e-6 at 0.1 rad/s, 5e-8 at 1 rad/s, the old 1e-9 from 10 rad/s on
+    _close(H[0, 1], (3 * WO * s ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, tol[0, 1])
+    _close(H[0, 0], B0 * Sg / den, tol[0, 0])
+    _close(H[1, 1], (3 * WO ** 2 * Sg ** 2 + WO ** 3 * Sg) / den, tol[1, 1])
+    _close(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, tol[1, 0])
+    _close(H[2, 1], WO ** 3 * s ** 2 / den, tol[2, 1])
+    _close(H[2, 0], -B0 * WO ** 3 / den, tol[2, 0])
+    # Q = (s^g - s^(2-g)) Z2: H[3] is computed by the same solve (q is an unknown), so the tolerance of q
+    _close(H[3], (Sg - S(w, 2 - G)) * H[1], tol[3] + tol[1])
 
 
 def test_continuous_fo_law_equals_eq_57_1_with_corrected_z3():
@@ -98,11 +133,12 @@ def test_continuous_fo_law_equals_eq_57_1_with_corrected_z3():
     Sg = S(w, G)
     den = (Sg + WO) ** 3
     H = continuous_freqresp(cfg("fo"), w)
-    np.testing.assert_allclose(H[0, 1], (3 * WO * Sg ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, rtol=1e-9)
-    np.testing.assert_allclose(H[2, 0], -B0 * WO ** 3 / den, rtol=1e-9)
+    tol = _law_rtol(cfg("fo"), w)
+    _close(H[0, 1], (3 * WO * Sg ** 2 + 3 * WO ** 2 * Sg + WO ** 3) / den, tol[0, 1])
+    _close(H[1, 0], B0 * (Sg ** 2 + 3 * WO * Sg) / den, tol[1, 0])
+    _close(H[2, 0], -B0 * WO ** 3 / den, tol[2, 0])
     # eq_57_1 prints w_o^3 s^2 Y for Z3 (copied from eq_57); the FO-ESO gives w_o^3 s^(2 gamma) Y
-    np.testing.assert_allclose(H[2, 1], WO ** 3 * Sg ** 2 / den, rtol=1e-9)
+    _close(H[2, 1], WO ** 3 * Sg ** 2 / den, tol[2, 1])
     assert np.all(H[3] == 0)
 
 
@@ -119,6 +155,9 @@ def test_io_eso_is_the_exact_zoh_of_the_linear_eso():
     big = np.zeros((5, 5))
     big[:3, :3], big[:3, 3:] = Ac * TS, Bc * TS
     E = expm(big)
+    # the observer runs this same scipy expm on the same augmented matrix (one code path: bit-identical
+    # on every kernel), so this checks the ESO matrices Ac, Bc, not rounding; an independent path
+    # would need atol ~ C eps ||E||_1 = 1e-10 for the small entries (||E||_1 = 3.8e4)
     np.testing.assert_allclose(A, E[:3, :3], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(B, E[:3, 3:], rtol=1e-12, atol=1e-14)
     assert np.all(D == 0.0)
@@ -152,7 +191,10 @@ def test_step_estimate_update_use_the_composed_state_space():
     for _ in range(50):
         u, y = rng.standard_normal(2)
         z = obs.step(u, y)
-        np.testing.assert_allclose(z, C @ x + D @ [u, y], rtol=1e-12, atol=1e-12)
+        # the observer's own update vs this re-evaluation of (A, B, C, D): another grouping of the
+        # same sums, rounding n eps sum |terms| (reduction_tol) on top of rtol 1e-12
+        atol = max(1e-12, reduction_tol(x.size + 2, float(np.max(np.abs(C) @ np.abs(x) + np.abs(D) @ np.abs([u, y])))))
+        np.testing.assert_allclose(z, C @ x + D @ [u, y], rtol=1e-12, atol=atol)
         x = A @ x + B @ [u, y]
     obs.reset()
     assert np.all(obs.x == 0)
@@ -210,7 +252,8 @@ def test_ifo_closed_loop_is_discrete_stable(method, realization):
     phi, gam = zoh_matrices(LTIPlantParams(a=(0.0, A_O), b=B0, ts_s=TS))
     gb, cp = (gam * B0)[:, None], np.array([[1.0, 0.0]])
     Acl = np.block([[phi + gb @ D[:, [1]] @ cp, gb @ C], [B[:, [1]] @ cp, A]])
-    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0 - 1e-6
+    # a stability margin (1 - rho ~ 2e-3), not a comparison; rounding (spectral_radius_tol) is < 1e-9
+    assert np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0 - max(1e-6, spectral_radius_tol(Acl))
 
 
 # ------------------------------------------------------------------------------- rejected alternatives
@@ -244,8 +287,10 @@ def test_strictly_proper_alternatives_fail_and_the_chosen_realization_does_not()
     """Documented in ifoadrc_core.observers: making row n strictly proper (so that u[k] could not
     reach the estimates of sample k) makes the observer with an independent u unstable (|z| ~ 239),
     and making every row strictly proper destabilizes the closed loop (|z| ~ 2.1)."""
-    rho = {(v, c): np.max(np.abs(np.linalg.eigvals(_ifo_variant(v, c))))
-           for v in ("chosen", "row_n_strictly_proper", "all_strictly_proper") for c in (False, True)}
-    assert rho["chosen", False] <= 1.0 + 1e-9 and rho["chosen", True] <= 1.0 + 1e-9  # plant integrator
+    loops = {(v, c): _ifo_variant(v, c) for v in ("chosen", "row_n_strictly_proper", "all_strictly_proper")
+             for c in (False, True)}
+    rho = {key: np.max(np.abs(np.linalg.eigvals(a))) for key, a in loops.items()}
+    # the plant integrator is an eigenvalue at exactly 1, computed to within kappa eps ||A_bal||
+    assert all(rho["chosen", c] <= 1.0 + spectral_radius_tol(loops["chosen", c]) for c in (False, True))
     assert rho["row_n_strictly_proper", False] > 10.0
     assert rho["all_strictly_proper", True] > 1.5
