@@ -185,17 +185,11 @@ print(json.dumps(out))
 """
 
 
-#: node executables that start their node on --help instead of printing it: they declare their
-#: parameters outside the Spec system (ifoadrc_ros/recorder.py, replay.py); remove a name once its
-#: node prints --help like plant and controller do
-NO_HELP_YET = frozenset({"ifoadrc_ros.recorder", "ifoadrc_ros.replay"})
-
-
 def test_every_shown_command_runs_with_help(tmp_path):
     commands = shown_commands()
     verbs = {argv[2] for argv in commands if argv[:2] == ("console", "ifoadrc") and argv[2] != "--help"}
     assert {"stack", "param", "score", "study", "bag", "experiment", "accuracy"} <= verbs, verbs
-    calls = [c for c in commands if not (c[0] == "module" and c[1] in NO_HELP_YET)]
+    calls = list(commands)
     proc = subprocess.run([sys.executable, "-c", RUNNER], input=json.dumps(calls), cwd=tmp_path,
                           capture_output=True, text=True, timeout=28, env={**os.environ, "MPLBACKEND": "Agg"})
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -203,13 +197,6 @@ def test_every_shown_command_runs_with_help(tmp_path):
     failed = [f"{' '.join(call[1:])} -> exit {code}: {err.strip()}\n  shown in " + "\n  shown in ".join(commands[call])
               for call, (code, err) in results.items() if code != 0]
     assert not failed, "\n".join(failed)
-
-
-def test_node_executables_without_help_yet():
-    shown = {c[1] for c in shown_commands() if c[0] == "module"}
-    pending = sorted(shown & NO_HELP_YET)
-    if pending:
-        pytest.skip(f"not run with --help (they would start): {', '.join(pending)}")
 
 
 def test_run_sh_jobs_shown_exist():

@@ -49,6 +49,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from ifoadrc_ros.tables import NODE_SPECS, parameter_table
+
 ROOT = Path(__file__).resolve().parent.parent
 #: the pages that may hold generated blocks
 PAGES = ("README.md", "docs/*.md")
@@ -78,14 +80,7 @@ def spec_tables() -> dict[str, str]:
     dict of str to str
         Node name -> Markdown table, one row per declared parameter (``motor_file`` first).
     """
-    # Imported here, not at the top: the node modules import rclpy, which --help and --list
-    # do not need.
-    from ifoadrc_ros._parameters import MOTOR_FILE, markdown_table
-    from ifoadrc_ros._servo_params import CONTROLLER_SPECS
-    from ifoadrc_ros.plant import PLANT_SPECS
-
-    return {"controller": markdown_table((MOTOR_FILE, *CONTROLLER_SPECS)),
-            "plant": markdown_table((MOTOR_FILE, *PLANT_SPECS))}
+    return {node: parameter_table(node) for node in NODE_SPECS}
 
 
 # -- blocks -----------------------------------------------------------------------------------------

@@ -23,26 +23,18 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from ifoadrc_core import simulation as S
-
-from ifoadrc_core.controllers import ADRCConfig, pd_gains
+from ifoadrc_core.bags import open_bag
+from ifoadrc_core.controllers import ADRCConfig, ADRCServo, pd_gains
 from ifoadrc_core.observers import ESOConfig
-from ifoadrc_core.plants import LTIPlant, LTIPlantParams
+from ifoadrc_core.plants import MOTOR_60ST_M00630C as MOTOR
+from ifoadrc_core.plants import LTIPlant, LTIPlantParams, LTIPlantTick
+from ifoadrc_core.presets import section6_scenario, section6_servo_config
+from ifoadrc_core.simulation import ScheduledChange
 
-# Names that the restructuring moves (the scenarios below do not change).
-try:
-    from ifoadrc_core.presets import section6_scenario, section6_servo_config
-    from ifoadrc_core.controllers import ADRCServo
-    from ifoadrc_core.plants import LTIPlantTick, MOTOR_60ST_M00630C as MOTOR
-    from ifoadrc_core.simulation import ScheduledChange
-except ImportError:  # the layout before the restructuring (809bce1)
-    from ifoadrc_core.simulation import ADRCServo, LTIPlantTick, section6_scenario, section6_servo_config
-    from ifoadrc_core.simulation import ParameterChange as ScheduledChange
-    from ifoadrc_core.motors import MOTOR_60ST_M00630C as MOTOR
 INERTIA = "j_kg_m2"
 
 
@@ -99,8 +91,6 @@ def section5_scenarios() -> dict[str, dict[str, str]]:
 
 def stack_runs(python: str) -> dict[str, dict[str, str]]:
     """Two lockstep runs of the Section VI protocol on the ROS stack, decoded from the bags."""
-    from ifoadrc_core.bags import open_bag
-
     res: dict[str, dict[str, str]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         proto = Path(tmp) / "p.yaml"
