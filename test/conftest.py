@@ -1,12 +1,11 @@
-"""ROS isolation fixtures (only these live here; nothing in this file imports rclpy).
+"""Test-suite configuration shared by every directory.
 
-* ``ros_domain``: a ROS_DOMAIN_ID no other running test process holds (lock files under
-  ``/tmp/ifoadrc_ros_domains``, reclaimed when their owner died), released after the test and
-  not handed out again for a minute (a stray process of another test must not join a new graph).
-* ``ros_env``: the environment of an isolated graph (that domain, discovery on localhost only),
-  also applied to ``os.environ`` of the test process for in-process rclpy.
-* ``ros_procs``: a ``ProcessGroup`` whose children (each in its own process group) are stopped
-  after the test, pass or fail; the fixture then checks that none is left.
+* ``test/core``: the numeric core and the offline commands; runs without rclpy (marker ``core``).
+* ``test/ros``: the ROS package: nodes over real DDS, parameters, lockstep timing, protocols,
+  recorder and replay (marker ``ros``); its isolation fixtures are in ``test/ros/conftest.py``.
+* ``test/``: repository-wide checks (layers and import cycles, the docs) and the helpers
+  (``tolerances``, ``scoring_helpers``, ``bags_helpers``, ``ros_helpers``), importable from every
+  directory (``pythonpath = test`` in setup.cfg).
 
 The report header names the BLAS libraries, kernels and thread counts in use (threadpoolctl), so
 a CI log shows which kernel produced a failing last-bit comparison (see tolerances.py and
@@ -15,18 +14,19 @@ tools/blas_matrix.sh).
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import pytest
 
-from ifoadrc_ros.processes import ProcessGroup, pid_alive, ros_test_env
-
-_LOCKS = Path("/tmp/ifoadrc_ros_domains")
-_DOMAINS = range(11, 101)  # 0 (the default) stays free for interactive use; <= 101 on Linux
+_HERE = Path(__file__).resolve().parent
 
 
-_QUARANTINE_S = 60.0  # a released domain is not handed out again for this long (stray processes)
+def pytest_collection_modifyitems(config, items):
+    """Mark each test by its directory: ``core`` (test/core) or ``ros`` (test/ros)."""
+    for item in items:
+        parts = Path(str(item.fspath)).resolve().relative_to(_HERE).parts
+        if parts[0] in ("core", "ros"):
+            item.add_marker(getattr(pytest.mark, parts[0]))
 
 
 def pytest_report_header(config):
@@ -43,67 +43,3 @@ def pytest_report_header(config):
         lines.append(f"blas: {d.get('internal_api')} {d.get('version')} kernel={d.get('architecture')} "
                      f"threads={d.get('num_threads')} ({os.path.basename(d.get('filepath', ''))})")
     return lines
-
-
-def _recently_released(d: int) -> bool:
-    try:
-        return time.time() - (_LOCKS / f"{d}.released").stat().st_mtime < _QUARANTINE_S
-    except FileNotFoundError:
-        return False
-
-
-def _claim_domain() -> int:
-    _LOCKS.mkdir(exist_ok=True)
-    start = (os.getpid() * 7919 + time.monotonic_ns()) % len(_DOMAINS)
-    order = [_DOMAINS[(start + i) % len(_DOMAINS)] for i in range(len(_DOMAINS))]
-    order.sort(key=_recently_released)  # stable: fresh domains first, quarantined ones last
-    for d in order:
-        path = _LOCKS / str(d)
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            try:
-                owner = int(path.read_text() or "0")
-            except (OSError, ValueError):
-                continue
-            if not owner or pid_alive(owner):
-                continue
-            path.unlink(missing_ok=True)  # stale: its test process died
-            try:
-                fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-            except FileExistsError:
-                continue
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
-        return d
-    raise RuntimeError("no free ROS_DOMAIN_ID for the test (all of 11..100 are held)")
-
-
-@pytest.fixture
-def ros_domain():
-    d = _claim_domain()
-    try:
-        yield d
-    finally:
-        (_LOCKS / f"{d}.released").touch()
-        (_LOCKS / str(d)).unlink(missing_ok=True)
-
-
-@pytest.fixture
-def ros_env(ros_domain, monkeypatch):
-    env = ros_test_env(ros_domain)
-    for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):
-        monkeypatch.setenv(key, env[key])
-    monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
-    return env
-
-
-@pytest.fixture
-def ros_procs(ros_env):
-    group = ProcessGroup(env=ros_env, cwd=str(Path(__file__).resolve().parents[1]))
-    try:
-        yield group
-    finally:
-        group.stop(grace_s=3.0, term_s=2.0)
-        left = [c.name for c in group.children if pid_alive(c.pid)]
-        assert not left, f"processes left behind: {left}"

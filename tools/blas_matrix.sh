@@ -4,7 +4,7 @@
 # and print a summary: configuration, kernel actually in use, pytest result line.
 #
 #   bash tools/blas_matrix.sh                        # whole suite, every configuration
-#   bash tools/blas_matrix.sh test/test_analysis.py  # a subset (any pytest arguments)
+#   bash tools/blas_matrix.sh test/core/test_analysis.py  # a subset (any pytest arguments)
 #   CONFIGS="default core=Haswell" bash tools/blas_matrix.sh -x   # a subset of configurations
 #
 # numpy and scipy each load their own scipy-openblas (libscipy_openblas64_ in numpy.libs,
@@ -23,7 +23,7 @@ set -uo pipefail
 cd "$(dirname "$0")/.."
 py=.venv/bin/python
 if [ ! -x "$py" ]; then
-  echo "error: $py missing; run 'bash tools/run.sh test -q test/test_metrics.py' once to create .venv" >&2
+  echo "error: $py missing; run 'bash tools/run.sh test -q test/core/test_metrics.py' once to create .venv" >&2
   exit 2
 fi
 export PATH="$PWD/.venv/bin:$PATH"

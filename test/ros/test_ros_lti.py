@@ -11,7 +11,7 @@ from ros_helpers import Collector, stack_cmd, unique_by_stamp
 
 pytest.importorskip("rclpy")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TS = 1.0 / 8000.0
 
 

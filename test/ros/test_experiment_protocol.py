@@ -14,7 +14,7 @@ import yaml
 
 from ifoadrc_ros.protocol import ProtocolError, load_protocol, parse_protocol
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GOOD = {"algorithms": ["io", "ifo"], "gain_scales": [0.6, 1.4], "duration_s": 0.2,
         "reference": {"initial": 0.0, "steps": [{"t_s": 0.01, "value": 1000.0}]}}
 

@@ -10,7 +10,7 @@ import pytest
 from ifoadrc_ros.parameters import check_value, markdown_table
 from ifoadrc_ros.tables import NODE_SPECS, parameter_table, parameter_tables
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("node", sorted(NODE_SPECS))

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PREFIX = Path(sys.prefix)
 REINSTALL = "stale or missing install: run `bash tools/run.sh test` (reinstalls when a data file changed)"
 

@@ -250,7 +250,7 @@ def test_motor_yaml(tmp_path):
 def test_shipped_motor_yaml_equals_the_default():
     import pathlib
 
-    path = pathlib.Path(__file__).resolve().parents[1] / "config" / "motor_60st_m00630c.yaml"
+    path = pathlib.Path(__file__).resolve().parents[2] / "config" / "motor_60st_m00630c.yaml"
     m = load_motor_yaml(path)
     for name in ("rs_ohm", "ld_H", "lq_H", "psi_f_Wb", "pole_pairs", "u_dc_V", "rated_speed_rpm"):
         assert getattr(m, name) == getattr(M, name)

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 pytest.importorskip("rclpy")
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TS = 1.0 / 16000.0
 
 
