@@ -12,7 +12,7 @@ from rosbags.highlevel import AnyReader
 
 from ifoadrc_core.bags import BagError, open_bag, repair_bag
 from ifoadrc_ros.cli import main as cli
-from test_bags import write_bag
+from bag_messages import write_bag
 
 
 @pytest.fixture(scope="module")

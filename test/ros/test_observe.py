@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ifoadrc_core.bags import BagWriter, SignalRef, observer_replay, open_bag
-from test_bags import float64
+from bag_messages import float64
 
 
 def test_observe_command_writes_the_core_estimates(tmp_path, capsys):

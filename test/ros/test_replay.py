@@ -21,7 +21,7 @@ import pytest
 
 from bags_helpers import procs, recorder_args, wait_for  # noqa: F401 (procs: fixture)
 from ifoadrc_core.bags import BagWriter, open_bag
-from test_bags import float64, joint_state
+from bag_messages import float64, joint_state
 
 pytest.importorskip("rclpy")
 SENDER_P95_TOL_MS, RECEIVER_MEDIAN_TOL_S = 5.0, 2e-3
