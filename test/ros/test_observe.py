@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ifoadrc_core.bags import BagWriter, SignalRef, observer_replay, open_bag
-from bag_messages import float64
+from bag_messages import T, TS, float64
 
 
 def test_observe_command_writes_the_core_estimates(tmp_path, capsys):
@@ -17,8 +17,6 @@ def test_observe_command_writes_the_core_estimates(tmp_path, capsys):
     with BagWriter(path) as bag:
         ys = bag.add_topic("/plant/state", "sensor_msgs/msg/JointState")
         us = bag.add_topic("/controller/u", "sensor_msgs/msg/JointState")
-        from test_bags import T, TS
-
         for k in range(n):
             for cid, name, value, dt in ((ys, "rotor", y[k], 0), (us, "u", u[k], 10)):
                 msg = T["sensor_msgs/msg/JointState"](

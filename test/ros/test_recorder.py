@@ -70,7 +70,11 @@ def test_records_every_message_exactly_and_the_parameter_snapshot(procs, tmp_pat
                                              "use_sim_time": False,
                                              "start_type_description_service": True}
         changes = [c for c in params.changes if c.node == "/plant" and c.name == "gain_scale"]
-        assert [(c.kind, c.value) for c in changes] == [("changed", 1.4)]
+        # the publisher declares gain_scale = 1.0 at start-up: whether that "new" event reaches the
+        # recorder depends on when discovery matched /parameter_events (both are correct records);
+        # the change to 1.4 during the run must be there exactly once
+        assert [(c.kind, c.value) for c in changes if c.kind != "new"] == [("changed", 1.4)]
+        assert all(c.value == 1.0 for c in changes if c.kind == "new")
         assert params.at("/plant", bag.time_range_ns[1])["gain_scale"] == 1.4
         assert bag.topics[SNAPSHOT_TOPIC].message_count == 1
 
