@@ -42,11 +42,9 @@ TIERS: tuple[tuple[str, ...], ...] = (
     ("studies",),                             # studies, figures, command entry points
     ("ifoadrc_ros",),                         # ROS 2 nodes and their rclpy-free helpers
 )
-#: Old homes of a unit, mapped to the unit they belong to in the target layout.
-ALIASES = {"motors": "plants"}
 #: Subpackages and modules of ifoadrc_core that need only numpy/scipy/PyYAML.
 NUMERIC = ("validation", "statespace", "fractional", "observers", "plants", "controllers", "analysis",
-           "simulation", "presets", "metrics", "motors")
+           "simulation", "presets", "metrics")
 
 ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", "builtin_interfaces",
                           "rosgraph_msgs", "diagnostic_msgs", "ament_index_python", "rosidl_runtime_py",
@@ -55,23 +53,11 @@ BAG_LIBRARIES = frozenset({"mcap", "mcap_ros2", "rosbags", "zstandard", "lz4"})
 PLOTTING = frozenset({"matplotlib"})
 #: Third-party top-level names allowed only in these units.
 EXCLUSIVE = {"matplotlib": ("studies",), **{name: ("bags",) for name in BAG_LIBRARIES}}
-#: Imports allowed inside functions of the upper layers (optional heavy dependencies).
-LAZY_ALLOWED = {"bags": BAG_LIBRARIES, "scoring": frozenset(), "studies": PLOTTING}
-
-# Edges and cycles of the layout before the restructuring of the lower layers, each tolerated
-# only while the old layout is in place (the condition is True).
-_CORE = ROOT / "ifoadrc_core"
-_OLD_MOTORS = (_CORE / "motors.py").exists()
-_NO_STATESPACE = not (_CORE / "statespace.py").exists()
-_NO_VALIDATION = not (_CORE / "validation.py").exists()
-PENDING_EDGES = {("observers", "analysis"): _NO_STATESPACE}
-PENDING_CYCLES = {
-    frozenset({"ifoadrc_core.motors", "ifoadrc_core.plants._pmsm"}): _OLD_MOTORS,
-    frozenset({"ifoadrc_core.analysis._loop", "ifoadrc_core.analysis._lti", "ifoadrc_core.observers",
-               "ifoadrc_core.observers._eso"}): _NO_STATESPACE,
-    frozenset({"ifoadrc_core.simulation._scenario", "ifoadrc_core.simulation._vectorized"}): _NO_VALIDATION,
-}
-
+#: Imports allowed inside functions, per unit: optional heavy dependencies only (each commented at
+#: its import); every other unit imports at module top.
+LAZY_ALLOWED = {**{u: frozenset() for tier in TIERS for u in tier},
+                "bags": BAG_LIBRARIES, "studies": PLOTTING, "plants": frozenset({"yaml"}),
+                "ifoadrc_ros": ROS_PACKAGES}
 
 def _modules() -> dict[str, Path]:
     """Dotted module name -> file, for every ``.py`` file of the two packages."""
@@ -132,7 +118,7 @@ def unit(module: str) -> str | None:
         return "ifoadrc_ros"
     if len(parts) == 1:
         return None
-    return ALIASES.get(parts[1], parts[1])
+    return parts[1]
 
 
 TIER = {name: i for i, names in enumerate(TIERS) for name in names}
@@ -155,7 +141,7 @@ def test_imports_point_down_the_layers():
         for imp in imps:
             for t in _targets(imp):
                 v = unit(t)
-                if u is None or v is None or u == v or TIER[v] <= TIER[u] or PENDING_EDGES.get((u, v)):
+                if u is None or v is None or u == v or TIER[v] <= TIER[u]:
                     continue
                 bad.append(f"{imp.where()}: {u} (tier {TIER[u]}) imports {t} ({v}, tier {TIER[v]})")
     assert not bad, "imports pointing up the layers:\n" + "\n".join(sorted(set(bad)))
@@ -216,7 +202,7 @@ def test_no_import_cycle():
                 visit(v)
     finally:
         sys.setrecursionlimit(limit)
-    found = [c for c in cycles if not PENDING_CYCLES.get(frozenset(c))]
+    found = list(cycles)
     text = []
     for comp in found:
         text.append("cycle: " + ", ".join(comp))
