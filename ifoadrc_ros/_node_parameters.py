@@ -1,7 +1,7 @@
 """Declaring a :class:`~ifoadrc_ros.parameters.Spec` table on an rclpy node.
 
 Each spec becomes ``declare_parameter`` with a ``ParameterDescriptor`` (type, description,
-range, choices, read-only); values from ``-p`` / ``--params-file`` override the defaults and are
+range, choices and constraints, read-only); values from ``-p`` / ``--params-file`` override the defaults and are
 checked against the table before the node starts.
 """
 from __future__ import annotations
@@ -29,10 +29,22 @@ _TYPES = {"bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_I
 
 
 def descriptor(s: Spec) -> ParameterDescriptor:
-    """The ``ParameterDescriptor`` of one spec."""
+    """The ``ParameterDescriptor`` of one spec.
+
+    Parameters
+    ----------
+    s : Spec
+
+    Returns
+    -------
+    ParameterDescriptor
+        Type, description (:meth:`Spec.text`), read-only flag, the range of a number and
+        ``additional_constraints``: ``one of: ...`` for choices, then the spec's ``constraints``
+        (joined by ``"; "``).
+    """
     d = ParameterDescriptor(name=s.name, type=_TYPES[s.kind], description=s.text(), read_only=s.read_only)
-    if s.choices:
-        d.additional_constraints = "one of: " + ", ".join(s.choices)
+    extra = (["one of: " + ", ".join(s.choices)] if s.choices else []) + ([s.constraints] if s.constraints else [])
+    d.additional_constraints = "; ".join(extra)
     if s.kind == "float" and (s.lo is not None or s.hi is not None):
         d.floating_point_range = [FloatingPointRange(
             from_value=-math.inf if s.lo is None else float(s.lo),

@@ -102,7 +102,11 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):
-        cand, reason = candidate(self._specs, self._values, params)
+        own = [p for p in params if p.name in self._specs]
+        if not own:  # only rclpy's own parameters (use_sim_time, ...): rclpy handles them
+            self._candidate = None
+            return SetParametersResult(successful=True)
+        cand, reason = candidate(self._specs, self._values, own)
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         try:
@@ -117,7 +121,7 @@ class ControllerNode(Node):
                 reason = f"the stability check could not be evaluated: {exc}"
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
-        self._candidate = (cand, cfg, {"ref": ref, "names": [p.name for p in params]})
+        self._candidate = (cand, cfg, {"ref": ref, "names": [p.name for p in own]})
         return SetParametersResult(successful=True)
 
     def _accept(self, params) -> None:

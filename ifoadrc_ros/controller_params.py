@@ -59,7 +59,10 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("ifo.kp", SECTION6["kfp"], "K_fp of the IFO-ADRC P law (eq:CP)", "", 0.0, 1e9),
     Spec("omega_o", SECTION6["omega_o_rad_s"], "observer bandwidth omega_o (beta_i = C(n+1,i) omega_o^i)",
          "rad/s", 1.0, 1e6),
-    Spec("gamma", SECTION6["gamma"], "fractional order gamma of the FO/IFO-ESO", "", 0.01, 0.99),
+    Spec("gamma", SECTION6["gamma"], "fractional order gamma of the FO/IFO-ESO", "", 0.01, 0.99,
+         constraints="admitted: m-1 < n*gamma < m with n = observer order = m = plant order, and for ifo also "
+                     "gamma > m/(n+1); i.e. for this node's n = m = 2: 0.5 < gamma < 1 (fo), 2/3 < gamma < 1 "
+                     "(ifo); not used by io"),
     Spec("b0", 0.0, "nominal gain b0 of the speed loop; 0 = from the nominal motor (eq_45 numerator)",
          "1/(A*s^2) per unit speed", 0.0, 1e12),
     Spec("fo_method", SECTION6["method"], "discretization of s^r", choices=("irid", "oustaloup", "gl")),

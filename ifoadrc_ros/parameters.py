@@ -37,6 +37,11 @@ class Spec:
         Allowed values of a string.
     read_only : bool, optional
         True when a change needs a restart (set it with ``-p`` or ``--params-file``).
+    constraints : str, optional
+        The admitted set in words where ``lo``/``hi``/``choices`` cannot say it (e.g. a rule that
+        couples the value to another parameter); it becomes the descriptor's
+        ``additional_constraints`` and is shown in ``--help`` and the Markdown tables. Text only:
+        the check is the node's (or the core configuration's) own.
     """
 
     name: str
@@ -47,6 +52,7 @@ class Spec:
     hi: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    constraints: str = ""
 
     @property
     def kind(self) -> str:
@@ -73,6 +79,8 @@ class Spec:
             parts.append("one of: " + ", ".join(self.choices))
         if self.lo is not None or self.hi is not None:
             parts.append(f"range {_num(self.lo)}..{_num(self.hi)}")
+        if self.constraints:
+            parts.append(f"({self.constraints})")
         if self.read_only:
             parts.append("(read-only: restart to change)")
         return " ".join(parts)
@@ -157,7 +165,8 @@ def help_text(executable: str, summary: str, specs: Sequence[Spec]) -> str:
 def markdown_table(specs: Sequence[Spec]) -> str:
     """A Markdown table of parameters (name, type, default, unit, range or choices, live, meaning).
 
-    ``|`` inside a cell is escaped; "live" is "yes" for parameters a running node accepts.
+    ``|`` inside a cell is escaped; "live" is "yes" for parameters a running node accepts; a
+    spec's ``constraints`` follow its range in the "range / choices" cell.
 
     Parameters
     ----------
@@ -174,6 +183,8 @@ def markdown_table(specs: Sequence[Spec]) -> str:
     for s in specs:
         rng = ", ".join(s.choices) if s.choices else (
             f"{_cell(s.lo)} .. {_cell(s.hi)}" if (s.lo is not None or s.hi is not None) else "")
+        if s.constraints:
+            rng = f"{rng}; {s.constraints}" if rng else s.constraints
         default = f"{s.default:g}" if s.kind == "float" else repr(s.default)
         cells = (f"`{s.name}`", s.kind, f"`{default}`", s.unit, rng, "no (restart)" if s.read_only else "yes",
                  s.description)
@@ -261,19 +272,22 @@ def candidate(specs: Mapping[str, Spec], values: Mapping[str, Any], params) -> t
         Current values.
     params : iterable
         The requested changes: objects with ``name`` and ``value`` (``rclpy.parameter.Parameter``).
+        Names outside ``specs`` are parameters rclpy declares itself (``use_sim_time``,
+        ``start_type_description_service``, ...; rclpy refuses undeclared names before any
+        callback runs): they are accepted and left to rclpy, neither checked nor put in ``values``.
 
     Returns
     -------
     values : dict
-        ``values`` with the set applied (up to the first refused entry).
+        ``values`` with the set's entries of ``specs`` applied (up to the first refused entry).
     reason : str or None
         Why the first refused entry is refused; None when the whole set is allowed.
     """
     cand = dict(values)
     for p in params:
         spec = specs.get(p.name)
-        if spec is None:
-            return cand, f"unknown parameter {p.name!r}"
+        if spec is None:  # declared by rclpy itself: its business
+            continue
         value = _python(spec, p.value)
         reason = check_value(spec, value)
         if reason:

@@ -102,7 +102,9 @@ class PlantNode(Node, PlantPort):
         with self._lock:
             core = {}
             for p in params:
-                spec = self._specs[p.name]
+                spec = self._specs.get(p.name)
+                if spec is None:  # rclpy's own parameter (use_sim_time, ...): rclpy applies it
+                    continue
                 self._values[p.name] = float(p.value) if spec.kind == "float" else p.value
                 if p.name in CORE_NAMES:
                     core[CORE_NAMES[p.name]] = self._values[p.name]

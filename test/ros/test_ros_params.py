@@ -146,3 +146,79 @@ def test_shipped_parameter_files_name_declared_parameters(path):
         assert params, f"{path.name} has no section for {node}"
         unknown = set(params) - specs
         assert not unknown, f"{path.name}: {sorted(unknown)} are not parameters of {node}"
+
+
+def test_spec_constraints_reach_descriptor_help_and_table():
+    """A spec's ``constraints`` text becomes ``additional_constraints`` (after the choices), and is
+    shown in ``--help`` and in the Markdown table; gamma states the m-1 < n*gamma < m rule."""
+    from ifoadrc_ros._node_parameters import descriptor
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS
+    from ifoadrc_ros.parameters import Spec, by_name, help_text, markdown_table
+
+    s = Spec("x", "a", "a choice", choices=("a", "b"), constraints="b only on Sundays")
+    assert descriptor(s).additional_constraints == "one of: a, b; b only on Sundays"
+    assert descriptor(Spec("y", 1.0, "plain", lo=0.0, hi=2.0)).additional_constraints == ""
+    gamma = by_name(CONTROLLER_SPECS)["gamma"]
+    d = descriptor(gamma)
+    assert "m-1 < n*gamma < m" in d.additional_constraints and "0.5 < gamma < 1" in d.additional_constraints
+    assert "2/3 < gamma < 1" in d.additional_constraints
+    assert d.floating_point_range[0].from_value == 0.01 and d.floating_point_range[0].to_value == 0.99
+    assert gamma.constraints in help_text("controller", "", CONTROLLER_SPECS)
+    row = next(r for r in markdown_table(CONTROLLER_SPECS).splitlines() if r.startswith("| `gamma`"))
+    assert "0.01 .. 0.99; admitted: m-1 < n*gamma < m" in row
+
+
+def test_rclpy_own_parameters_pass_the_validating_callback(rclpy_ready):
+    """use_sim_time and the other parameters rclpy declares itself pass the node's callback and are
+    left to rclpy (which refuses its read-only start_type_description_service itself), alone and
+    together with a table parameter; the table is still checked."""
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.controller import ControllerNode
+    from ifoadrc_ros.parameters import candidate
+    from ifoadrc_ros.plant import PlantNode
+
+    cand, reason = candidate({}, {}, [Parameter("use_sim_time", value=False)])
+    assert reason is None and cand == {}
+    for cls in (ControllerNode, PlantNode):
+        node = cls(Future())
+        try:
+            assert node.set_parameters_atomically([Parameter("use_sim_time", value=False)]).successful
+            res = node.set_parameters_atomically([Parameter("start_type_description_service", value=True)])
+            assert not res.successful and "read-only" in res.reason  # rclpy's own answer, not ours
+            key = "gain_scale" if cls is ControllerNode else "load_torque_N_m"
+            res = node.set_parameters_atomically([Parameter("use_sim_time", value=False), Parameter(key, value=1.2)])
+            assert res.successful, res.reason
+            assert node.get_parameter(key).value == 1.2
+            res = node.set_parameters_atomically([Parameter("use_sim_time", value=False), Parameter(key, value=-1e9)])
+            assert not res.successful and key in res.reason
+        finally:
+            node.destroy_node()
+
+
+def test_cli_sets_use_sim_time_and_describes_gamma_over_dds(ros_procs):
+    """``ifoadrc param set NODE use_sim_time false`` succeeds on running plant and controller
+    processes (isolated domain); the gamma descriptor served over DDS states the admitted set."""
+    import subprocess
+    import sys
+
+    from ros_helpers import node_cmd, wait_for_node
+
+    from ifoadrc_ros.param import ParamClient
+
+    ros_procs.start("controller", node_cmd("controller"))
+    ros_procs.start("plant", node_cmd("plant"))
+    cli = [sys.executable, "-m", "ifoadrc_ros.cli", "param"]
+    for node in ("/controller", "/plant"):
+        wait_for_node(node)
+        assert "use_sim_time" in subprocess.run(cli + ["list", node], capture_output=True, text=True,
+                                                timeout=30).stdout
+        r = subprocess.run(cli + ["set", node, "use_sim_time", "false"], capture_output=True, text=True, timeout=30)
+        assert r.returncode == 0 and "Set parameter successful" in r.stdout, r.stderr
+    with ParamClient(timeout_s=10.0) as pc:
+        (d,) = pc.describe("/controller", ["gamma"])
+        assert "m-1 < n*gamma < m" in d.additional_constraints and "0.5 < gamma < 1" in d.additional_constraints
+        assert pc.get("/controller", ["use_sim_time"])["use_sim_time"] is False
+    r = subprocess.run(cli + ["describe", "/controller", "gamma"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0 and "0.5 < gamma < 1" in r.stdout, r.stderr
