@@ -6,6 +6,7 @@
 # realtime.priority asks for SCHED_FIFO (needs CAP_SYS_NICE; refused -> normal scheduling, logged).
 /**/controller:
   ros__parameters:
+    timing: realtime
     rate_hz: 1000.0
     speed_loop_divider: 1
     current_loop:

@@ -11,6 +11,10 @@ Topics (see ``ifoadrc_ros.topics``): subscribes ``measurement`` (JointState, raw
 ``speed_ref`` (Float64, r/min: from its arrival on it replaces the reference profile);
 publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz).
 
+On the first measurements the stamp differences are compared with ``1/rate_hz``: a plant
+running at another rate stops a lockstep controller (ERROR naming both periods, exit 1) and
+turns a realtime controller's ``/diagnostics`` status to WARN (``timing`` parameter).
+
 Parameters: ``ifoadrc_ros.controller_params.CONTROLLER_SPECS``. One set-parameters callback
 validates the whole set (ranges, choices, the core configuration's own rules and the exact
 discrete-time stability check); an accepted set is handed to ``SpeedServo.schedule`` and takes
@@ -42,6 +46,10 @@ __all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
 
 MEASUREMENT_NAMES = PMSM_MEASUREMENT
 _NS = 1_000_000_000
+#: realtime: measurement stamp differences taken before the period check decides (one may be lost)
+PERIOD_SAMPLES = 8
+#: relative difference of the measured and the configured period above which they mismatch
+PERIOD_TOLERANCE = 1e-3
 
 
 class ControllerNode(Node):
@@ -77,6 +85,8 @@ class ControllerNode(Node):
         self._applied: list[str] = []  # accepted sets waiting for their first step (for the log)
         self._param_seq = 0
         self._last_stamp = -1
+        self._period_diffs: list[int] | None = []  # stamp differences of the first measurements; None: checked
+        self._period_warn = ""
         self._last_reply = b""
         self._last_wall = 0.0
         self._steps = 0
@@ -171,6 +181,8 @@ class ControllerNode(Node):
             if stamp < self._last_stamp:
                 self.get_logger().warning(f"measurement time went back to t={t:g} s: resetting the servo")
                 self.host.reset()
+            elif self._period_diffs is not None and self._last_stamp >= 0 and self._period_mismatch(stamp):
+                return
             ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
             speed_sample = self.host.tick % self._div == 0
             reply = self._ccodec.encode(sec, nsec, self.host.step(t, vals, ref))
@@ -190,6 +202,50 @@ class ControllerNode(Node):
             self._publish_estimates(sec, nsec, ref, t0, period)
         self._compute_us.append((time.perf_counter() - t0) * 1e6)
         self._period_us.append(period)
+
+    def _period_mismatch(self, stamp: int) -> bool:
+        """Compare the measurement period with ``1/rate_hz`` on the first measurements.
+
+        The period is the smallest stamp difference of consecutive measurements: the first one in
+        lockstep (every measurement arrives), the least of the first :data:`PERIOD_SAMPLES` in
+        realtime (where one may be lost). A period off by more than :data:`PERIOD_TOLERANCE`
+        (relative) is logged as an ERROR that stops the node with exit code 1 (lockstep; True is
+        returned for this and every later measurement, which stay unanswered) or as a warning that
+        the ``/diagnostics`` status carries from then on (realtime). Otherwise the check is off
+        after its decision.
+
+        Parameters
+        ----------
+        stamp : int
+            Stamp of the new measurement (ns), later than the previous one.
+
+        Returns
+        -------
+        bool
+            True when the node is stopping: do not step.
+        """
+        if self._stop.done():  # refused already: answer nothing until the node is gone
+            return True
+        diffs = self._period_diffs
+        diffs.append(stamp - self._last_stamp)
+        lockstep = self._values["timing"] == "lockstep"
+        if not lockstep and len(diffs) < PERIOD_SAMPLES:
+            return False
+        measured = min(diffs)
+        if abs(measured - self._ts_ns) <= PERIOD_TOLERANCE * self._ts_ns:
+            self._period_diffs = None
+            return False
+        text = (f"the measurements come every {measured / 1e3:g} us (plant period from their stamps), the "
+                f"controller is configured for {self._ts_ns / 1e3:g} us (rate_hz {1.0 / self._ts:g} Hz): "
+                f"its gains and stability check assume its own period; give plant and controller the same rate_hz")
+        if lockstep:
+            self.get_logger().error(f"{text}; stopping")
+            request_stop(self._stop, 1)
+            return True
+        self._period_diffs = None
+        self._period_warn = f"period mismatch: {text}"
+        self.get_logger().warning(self._period_warn)
+        return False
 
     def _publish_estimates(self, sec: int, nsec: int, ref: float, t0: float, period_us: float) -> None:
         names, values = self.host.estimates()
@@ -214,7 +270,7 @@ class ControllerNode(Node):
             "steps": self._steps, "tick": self.host.tick, "param_seq": self._param_seq,
             "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
             "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}"},
-            message=self.host.label))
+            warn=self._period_warn, message=self.host.label))
 
 
 SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current loop (or, with plant:=lti, the "

@@ -47,6 +47,9 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("lti.b", 383.635, "nominal LTI plant gain b (plant=lti)", "", -1e12, 1e12, read_only=True),
     Spec("rate_hz", 16000.0, "current-loop rate = plant rate (the lockstep tick is 1/rate_hz)", "Hz",
          100.0, 100000.0, read_only=True),
+    Spec("timing", "lockstep", "the plant's timing; when the measurement stamps show another period than "
+         "1/rate_hz, lockstep stops the node (exit 1), realtime warns on /diagnostics (ifoadrc stack --timing "
+         "sets both nodes)", choices=("lockstep", "realtime"), read_only=True),
     Spec("speed_loop_divider", 2, "current-loop ticks per speed-loop sample (2: 8 kHz at 16 kHz)", "",
          1, 64, read_only=True),
     Spec("iq_unit", "A", "unit of the speed-loop output i_q*: amperes or per unit of 1/K_2",

@@ -107,7 +107,7 @@ def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[
 def _write_params(args: argparse.Namespace, path: str) -> None:
     ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
     plant: dict[str, Any] = {"timing": args.timing} if args.timing else {}
-    ctrl: dict[str, Any] = {}
+    ctrl: dict[str, Any] = {"timing": args.timing} if args.timing else {}
     if args.duration:
         plant["duration_s"] = float(args.duration)
     if args.rate_hz:
