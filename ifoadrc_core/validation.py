@@ -6,17 +6,30 @@ Every check returns the validated value (converted) or raises a one-line ``Value
 
 (or ``name=value is not allowed: rule`` for a value outside a set of choices or a combination
 that is not allowed). The bottom layer: it imports nothing of the project.
+
+The command-line options of every ``ifoadrc`` verb use the same format (``--duration=-1.0 is out
+of range: ...``) through :class:`OptionParser` (argparse errors as one capped line, exit code 2),
+the argparse ``type=`` factories :func:`number_option` and :func:`path_option`, and
+:func:`usage_error` for checks after parsing.
 """
 from __future__ import annotations
 
+import argparse
 import math
 import numbers
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 __all__ = ["ALGORITHMS", "out_of_range", "check_real", "check_finite", "check_positive", "check_nonneg",
-           "check_int", "check_choice", "check_rated_speed"]
+           "check_int", "check_choice", "check_rated_speed", "MESSAGE_LIMIT", "cap_message", "not_allowed",
+           "check_writable_dir", "check_writable_file", "number_option", "path_option", "OptionParser",
+           "usage_error"]
 
 #: The three ADRC algorithms (observer kinds): IO-ADRC (linear ESO), FO-ADRC (FO-ESO), IFO-ADRC (IFO-ESO).
 ALGORITHMS = ("io", "fo", "ifo")
@@ -249,3 +262,231 @@ def check_rated_speed(name: str, speed_rpm: float, rated_speed_rpm: float, allow
         raise out_of_range(name, speed_rpm, f"|{name}| must be <= the rated speed {rated_speed_rpm:g} r/min unless "
                                             f"allow_over_rated_speed=True")
     return speed_rpm
+
+
+#: Longest error message a command prints (characters, "…" included).
+MESSAGE_LIMIT = 300
+
+
+def cap_message(text: str, limit: int = MESSAGE_LIMIT) -> str:
+    """``text`` on one line (line breaks become spaces), at most ``limit`` characters.
+
+    Parameters
+    ----------
+    text : str
+        The message.
+    limit : int, optional
+        Largest length; a longer message is cut and ends with "…".
+
+    Returns
+    -------
+    str
+    """
+    line = " ".join(str(text).split("\n")).replace("\r", " ")
+    return line if len(line) <= limit else line[:limit - 1] + "…"
+
+
+def not_allowed(name: str, value: Any, rule: str) -> ValueError:
+    """The error ``"name=value is not allowed: rule"`` (returned, to be raised by the caller).
+
+    Parameters
+    ----------
+    name : str
+        Parameter or option name as the user wrote it.
+    value : object
+        The rejected value (shown with ``repr``).
+    rule : str
+        What an accepted value satisfies.
+
+    Returns
+    -------
+    ValueError
+    """
+    return ValueError(f"{name}={value!r} is not allowed: {rule}")
+
+
+def _probe(directory: Path) -> None:
+    """Create and remove a file in ``directory`` (``OSError`` when that is not possible)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".ifoadrc_probe_", dir=directory)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot create a file in {str(directory)!r}: {_reason(exc)}") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def check_writable_dir(option: str, path: str | os.PathLike) -> Path:
+    """An output directory that exists and accepts a new file, or that can be created.
+
+    Nothing is created: a probe file is written and removed in the directory, or (when it does
+    not exist yet) in its nearest existing ancestor, which must be a directory. Works where
+    permission bits do not block (root).
+
+    Parameters
+    ----------
+    option : str
+        The option as the user wrote it (``"--out"``).
+    path : str or path-like
+        The directory.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        ``"option='path' is not allowed: it must be a writable directory (reason)"``.
+    """
+    p = Path(path)
+    try:
+        base = p.absolute()
+        while not base.exists() and base != base.parent:
+            base = base.parent
+        if not base.is_dir():
+            raise NotADirectoryError(20, f"{str(base)!r} is not a directory")
+        _probe(base)
+    except OSError as exc:
+        raise not_allowed(option, str(path), f"it must be a writable directory ({_reason(exc)})") from None
+    return p
+
+
+def check_writable_file(option: str, path: str | os.PathLike) -> Path:
+    """An output file that can be written: its directory exists and accepts it; it is no directory.
+
+    Nothing is left behind: an existing file is opened for appending and closed unchanged, a new
+    one is probed with a removed temporary file beside it.
+
+    Parameters
+    ----------
+    option : str
+        The option as the user wrote it (``"--out"``).
+    path : str or path-like
+        The file.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        ``"option='path' is not allowed: it must be a writable file (reason)"``.
+    """
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise IsADirectoryError(21, "it is a directory")
+        parent = p.parent if str(p.parent) else Path(".")
+        if not parent.is_dir():
+            raise FileNotFoundError(2, f"{str(parent)!r} is not an existing directory")
+        if p.exists():
+            with open(p, "a", encoding="utf-8"):
+                pass
+        else:
+            _probe(parent)
+    except OSError as exc:
+        raise not_allowed(option, str(path), f"it must be a writable file ({_reason(exc)})") from None
+    return p
+
+
+def number_option(option: str, rule: str, ok: Callable[[float], bool] = math.isfinite,
+                  integer: bool = False) -> Callable[[str], float | int]:
+    """An argparse ``type=`` that parses a number and checks it.
+
+    Parameters
+    ----------
+    option : str
+        The option as the user writes it (``"--duration"``), named in the error.
+    rule : str
+        What an accepted value satisfies, e.g. ``"a finite number >= 0 s"``.
+    ok : callable, optional
+        Condition on the parsed value (only finite values reach it; default: finite).
+    integer : bool, optional
+        Parse an integer instead of a float.
+
+    Returns
+    -------
+    callable
+        ``str -> float`` (or ``int``) raising ``argparse.ArgumentTypeError`` with
+        ``"option=value is out of range: rule"`` (``"... is not allowed: rule"`` when the text is
+        no number).
+    """
+    def parse(text: str) -> float | int:
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(str(not_allowed(option, text, rule))) from None
+        if not math.isfinite(value) or not ok(value):
+            raise argparse.ArgumentTypeError(str(out_of_range(option, value, rule)))
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
+def path_option(option: str, kind: str) -> Callable[[str], Path | str]:
+    """An argparse ``type=`` for an output path, checked for writability when parsed.
+
+    Parameters
+    ----------
+    option : str
+        The option as the user writes it (``"--out"``).
+    kind : {"dir", "file"}
+        :func:`check_writable_dir` or :func:`check_writable_file` (nothing is created).
+
+    Returns
+    -------
+    callable
+        ``str -> Path`` (``""`` stays ``""``: no output) raising ``argparse.ArgumentTypeError``.
+    """
+    check = {"dir": check_writable_dir, "file": check_writable_file}[kind]
+
+    def parse(text: str) -> Path | str:
+        if text == "":
+            return text
+        try:
+            return check(option, text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parse.__name__ = "path"
+    return parse
+
+
+def usage_error(prog: str, message: Any) -> int:
+    """Print ``"prog: message"`` as one capped line on stderr; returns the usage exit code 2.
+
+    Parameters
+    ----------
+    prog : str
+        The command, e.g. ``"ifoadrc stack"``.
+    message : object
+        The error (a ``ValueError`` from a check, or text).
+
+    Returns
+    -------
+    int
+        2.
+    """
+    print(cap_message(f"{prog}: {message}"), file=sys.stderr)
+    return 2
+
+
+class OptionParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors are one capped line ``"prog: message"`` (exit 2).
+
+    A message of a ``type=`` check that already names its option (``--duration=-1.0 is out of
+    range: ...``) is printed without argparse's ``argument --duration:`` prefix; sub-parsers are
+    of the same class.
+    """
+
+    def error(self, message: str):  # noqa: D102 - argparse API
+        m = re.match(r"argument ([^:]+): (.*)", message, re.S)
+        if m and m.group(2).startswith(tuple(f"{o}=" for o in m.group(1).split("/"))):
+            message = m.group(2)
+        self.exit(usage_error(self.prog, message))

@@ -34,6 +34,7 @@ from typing import Any
 
 from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
 from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
+from ifoadrc_core.validation import OptionParser, number_option, path_option
 from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
 
 from ._experiment_twin import controller_start_values, plant_start_values, twin_run
@@ -144,14 +145,17 @@ def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ifoadrc experiment`` argument parser."""
-    p = argparse.ArgumentParser(prog="ifoadrc experiment", description=__doc__.splitlines()[0])
+    p = OptionParser(prog="ifoadrc experiment", description=__doc__.splitlines()[0])
     p.add_argument("protocol", type=Path, help="protocol YAML (e.g. config/experiment_section6.yaml)")
-    p.add_argument("--out", type=Path, required=True, help="output directory (bags, tables, plots, results.json)")
+    p.add_argument("--out", type=path_option("--out", "dir"), required=True,
+                   help="output directory (bags, tables, plots, results.json)")
     p.add_argument("--in-process", action="store_true", help="run the protocol with the in-process engine only")
     p.add_argument("--only", action="append", default=[], metavar="RUN",
                    help="run only runs whose name contains RUN (repeatable; e.g. ifo_K1.4)")
-    p.add_argument("--timeout", type=float, default=30.0, help="seconds a stack gets to start (default 30)")
-    p.add_argument("--retries", type=int, default=1, help="attempts more for a failed run (default 1)")
+    p.add_argument("--timeout", type=number_option("--timeout", "a finite number > 0 s", lambda v: v > 0),
+                   default=30.0, help="seconds a stack gets to start (default 30)")
+    p.add_argument("--retries", type=number_option("--retries", "an integer >= 0", lambda v: v >= 0, integer=True),
+                   default=1, help="attempts more for a failed run (default 1)")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG step responses")
     p.add_argument("--force", action="store_true",
                    help="replace the bags and logs of earlier runs of the same names in --out")

@@ -19,6 +19,7 @@ import numpy as np
 
 from ifoadrc_core.bags import BagError, SignalRef, observer_replay, open_bag, read_parameter_log
 from ifoadrc_core.observers import ESOConfig
+from ifoadrc_core.validation import OptionParser, path_option
 
 from .controller_params import ALGORITHMS, servo_config
 
@@ -83,9 +84,9 @@ def compare_with_recorded(bag, trace, topic: str) -> str | None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ifoadrc observe`` argument parser."""
-    p = argparse.ArgumentParser(prog="ifoadrc observe", description=__doc__.splitlines()[0])
+    p = OptionParser(prog="ifoadrc observe", description=__doc__.splitlines()[0])
     p.add_argument("bag", help="bag directory (or .mcap file)")
-    p.add_argument("--out", default="", metavar="CSV", help="CSV file for the estimates (default: none)")
+    p.add_argument("--out", default="", metavar="CSV", type=path_option("--out", "file"), help="CSV file for the estimates (default: none)")
     p.add_argument("--config", choices=("snapshot", "parameters"), default="snapshot",
                    help="snapshot: the ESO the recorded controller ran (default); parameters: --kind, --b0, ...")
     p.add_argument("--node", default="/controller", help="node whose parameter snapshot configures the ESO")

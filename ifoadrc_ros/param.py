@@ -8,7 +8,8 @@ it, /parameter_events reports an accepted change. VALUE is parsed like ros2cli d
 double (``io.kp 2000`` means 2000.0; ros2cli would be refused with a type error).
 
 Exit codes: 0 success; 1 rejected set (the node's reason on stderr), unknown parameter or node
-not reachable within ``--timeout`` (one line on stderr); 2 usage.
+not reachable within ``--timeout`` (one line on stderr); 2 usage: a bad option (``--timeout`` not a
+finite number > 0, a node name that breaks the ROS name rules) is refused before rclpy starts.
 """
 from __future__ import annotations
 
@@ -18,6 +19,10 @@ import sys
 from typing import Any, Iterable
 
 import yaml
+
+from ifoadrc_core.validation import OptionParser, number_option, usage_error
+
+from .cli_checks import check_node_name
 
 __all__ = ["main", "ParamClient", "ParamError"]
 
@@ -157,9 +162,11 @@ def _describe_text(d) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ifoadrc param`` argument parser."""
-    p = argparse.ArgumentParser(prog="ifoadrc param", description="ROS parameters of a running node "
+    p = OptionParser(prog="ifoadrc param", description="ROS parameters of a running node "
                                 "(rcl_interfaces services; same effect as ros2 param)")
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node's services (default 5)")
+    p.add_argument("--timeout", default=5.0,
+                   type=number_option("--timeout", "a finite number > 0 s", lambda v: v > 0),
+                   help="seconds to wait for the node's services (default 5)")
     sub = p.add_subparsers(dest="verb", required=True)
     s = sub.add_parser("list", help="parameter names (optionally with their values)")
     s.add_argument("node")
@@ -192,6 +199,10 @@ def main(argv: list[str]) -> int:
         0 success; 1 rejected set, unknown parameter or node not reachable.
     """
     args = build_parser().parse_args(argv)
+    try:
+        check_node_name("NODE", args.node)
+    except ValueError as exc:
+        return usage_error("ifoadrc param", exc)
     try:
         with ParamClient(timeout_s=args.timeout) as pc:
             if args.verb == "list":

@@ -7,6 +7,11 @@ when one node ends (the plant after ``--duration``, or a failure) the others are
 process is left behind on any path. Per-node settings go into a generated parameter file that
 is passed after the user's ``--params-file`` files, so it wins.
 
+Options are checked before any process starts (:func:`validate`): a bad value, an unknown
+parameter name (``--plant-param``, ``--controller-param``, a node's section of a
+``--params-file``), an illegal ``--namespace`` or an unwritable ``--log-dir`` / ``--record`` is one line on
+stderr and exit code 2; an unknown name in a wildcard (``/**``) section is a warning.
+
 Exit code: 0 when every node ended cleanly (after the plant finished or a forwarded signal),
 otherwise the first non-zero exit code of a node (3: lockstep timeout with on_timeout=stop).
 """
@@ -23,10 +28,16 @@ from typing import Any
 
 import yaml
 
+from ifoadrc_core.validation import OptionParser, cap_message, check_writable_dir, number_option, usage_error
+
+from .cli_checks import check_namespace, check_param_pairs, check_params_file
+from .plant_params import PLANT_SPECS
 from .processes import ProcessGroup
 from .topics import recorder_topics
 
-__all__ = ["main", "build_parser", "node_commands"]
+__all__ = ["main", "build_parser", "node_commands", "validate"]
+
+_RATE = next(s for s in PLANT_SPECS if s.name == "rate_hz")
 
 NODE_MODULES = {"plant": "ifoadrc_ros.plant", "controller": "ifoadrc_ros.controller",
                 "recorder": "ifoadrc_ros.recorder", "composed": "ifoadrc_ros.composed"}
@@ -34,7 +45,7 @@ NODE_MODULES = {"plant": "ifoadrc_ros.plant", "controller": "ifoadrc_ros.control
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ifoadrc stack`` argument parser."""
-    p = argparse.ArgumentParser(prog="ifoadrc stack", description=(
+    p = OptionParser(prog="ifoadrc stack", description=(
         "Start the plant and controller nodes (separate processes) and run until --duration of "
         "simulated time has passed or SIGINT/SIGTERM."))
     p.add_argument("--timing", choices=("lockstep", "realtime"), default=None,
@@ -43,9 +54,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params-file", action="append", default=[], metavar="F",
                    help="ROS parameter file for the nodes (repeatable; e.g. config/servo_section6.yaml)")
     p.add_argument("--namespace", default="", metavar="NS", help="namespace of the nodes and topics")
-    p.add_argument("--duration", type=float, default=0.0, metavar="S",
+    p.add_argument("--duration", default=0.0, metavar="S",
+                   type=number_option("--duration", "a finite number >= 0 s (0: until interrupted)", lambda v: v >= 0),
                    help="simulated seconds to run (0: until interrupted); in realtime also wall seconds")
-    p.add_argument("--rate-hz", type=float, default=None, help="plant/current-loop rate (default: the nodes' 16000)")
+    p.add_argument("--rate-hz", default=None, type=number_option(
+                       "--rate-hz", f"a finite number in {_RATE.lo:g}..{_RATE.hi:g} Hz",
+                       lambda v: _RATE.lo <= v <= _RATE.hi),
+                   help="plant/current-loop rate (default: the nodes' 16000)")
     p.add_argument("--plant-param", action="append", default=[], metavar="NAME:=VALUE",
                    help="plant parameter (repeatable), e.g. load_torque_N_m:=0.1")
     p.add_argument("--controller-param", action="append", default=[], metavar="NAME:=VALUE",
@@ -56,22 +71,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--composed", action="store_true",
                    help="plant and controller as two nodes in ONE process (faster lockstep; still over DDS)")
     p.add_argument("--log-dir", default=None, help="write each node's output to DIR/<node>.log")
-    p.add_argument("--grace", type=float, default=10.0, help="seconds a node gets to exit after SIGINT")
+    p.add_argument("--grace", default=10.0, type=number_option("--grace", "a finite number >= 0 s", lambda v: v >= 0),
+                   help="seconds a node gets to exit after SIGINT")
     return p
 
 
-def _value(text: str) -> Any:
-    return yaml.safe_load(text)
+def _nodes(args: argparse.Namespace) -> tuple[str, ...]:
+    """The parameter tables the stack's nodes use (the composed process runs plant and controller)."""
+    return ("plant", "controller", "recorder") if args.record else ("plant", "controller")
 
 
-def _pairs(items: list[str], flag: str) -> dict[str, Any]:
-    out = {}
-    for item in items:
-        if ":=" not in item:
-            raise SystemExit(f"ifoadrc stack: {flag} {item!r} is not NAME:=VALUE")
-        name, text = item.split(":=", 1)
-        out[name.strip()] = _value(text)
-    return out
+def validate(args: argparse.Namespace) -> list[str]:
+    """Check the options argparse cannot: namespace, parameters, parameter files, log directory.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``ifoadrc stack`` arguments.
+
+    Returns
+    -------
+    list of str
+        Warnings (unknown names in wildcard sections of parameter files), one line each.
+
+    Raises
+    ------
+    ValueError
+        One line naming the option, the value and the rule.
+    """
+    check_namespace("--namespace", args.namespace)
+    check_param_pairs("--plant-param", args.plant_param, "plant")
+    check_param_pairs("--controller-param", args.controller_param, "controller")
+    warnings = []
+    for f in args.params_file:
+        warnings += check_params_file("--params-file", f, _nodes(args))
+    for option, path in (("--log-dir", args.log_dir), ("--record", args.record)):
+        if path:
+            check_writable_dir(option, path)
+    return warnings
 
 
 def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[str]]:
@@ -115,8 +152,8 @@ def _write_params(args: argparse.Namespace, path: str) -> None:
     if args.record:  # the recorder latches recorder/ready once it matched every loop publisher
         plant["min_subscribers"] = 2
         plant["start_on"] = "recorder/ready"
-    plant.update(_pairs(args.plant_param, "--plant-param"))
-    ctrl.update(_pairs(args.controller_param, "--controller-param"))
+    plant.update(check_param_pairs("--plant-param", args.plant_param, "plant"))
+    ctrl.update(check_param_pairs("--controller-param", args.controller_param, "controller"))
     doc = {f"{ns}/plant": {"ros__parameters": plant}, f"{ns}/controller": {"ros__parameters": ctrl}}
     if args.record:
         doc[f"{ns}/recorder"] = {"ros__parameters": {"output": str(Path(args.record).resolve()),
@@ -138,10 +175,12 @@ def main(argv: list[str]) -> int:
         0 when every node ended cleanly, else the first non-zero exit code of a node.
     """
     args = build_parser().parse_args(argv)
-    for f in args.params_file:
-        if not Path(f).is_file():
-            print(f"ifoadrc stack: parameter file {f} does not exist", file=sys.stderr)
-            return 2
+    try:
+        warnings = validate(args)
+    except ValueError as exc:
+        return usage_error("ifoadrc stack", exc)
+    for w in warnings:
+        print(cap_message(f"ifoadrc stack: warning: {w}"), file=sys.stderr)
     tmp = tempfile.TemporaryDirectory(prefix="ifoadrc_stack_")
     params_path = os.path.join(tmp.name, "stack_params.yaml")
     _write_params(args, params_path)

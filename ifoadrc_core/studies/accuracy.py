@@ -8,13 +8,13 @@ checks the targets: IRID N = 7 within 1 dB / 5 deg over 50-2000 rad/s, Oustaloup
 """
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ifoadrc_core.fractional import FractionalFilter, default_oustaloup_band, discretize
+from ifoadrc_core.validation import OptionParser, path_option
 
 __all__ = ["Target", "TARGETS", "R_VALUES", "BANDS", "VARIANTS", "band_errors", "accuracy_table",
            "target_results", "render", "main"]
@@ -184,8 +184,8 @@ def render(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``ifoadrc accuracy [--out FILE] [--fs-hz HZ] [--points-per-decade N]``; returns the exit code."""
-    parser = argparse.ArgumentParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", metavar="FILE", help="also write the Markdown to FILE")
+    parser = OptionParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
+    parser.add_argument("--out", metavar="FILE", type=path_option("--out", "file"), help="also write the Markdown to FILE")
     parser.add_argument("--fs-hz", type=float, default=FS_HZ, help="sampling frequency (default 8000)")
     parser.add_argument("--points-per-decade", type=int, default=200,
                         help="log-grid density of the error search (default 200)")

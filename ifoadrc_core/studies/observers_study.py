@@ -18,7 +18,6 @@ order 7, ``K_fp = 356``, ``C_pd = 1559.83 (1 + 0.0199 s)``).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -26,6 +25,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from ..validation import OptionParser, path_option
 from . import _observers_study_checks as checks
 from . import _observers_study_loops as loops
 from ._common import LABEL, progress_printer
@@ -237,8 +237,8 @@ def run(cfg: ObserversStudyConfig, outdir: Path | None) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """``ifoadrc study observers --out DIR [options]``; returns the exit code."""
-    ap = argparse.ArgumentParser(prog="ifoadrc study observers", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", required=True, type=Path, help="output directory")
+    ap = OptionParser(prog="ifoadrc study observers", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=path_option("--out", "dir"), help="output directory")
     ap.add_argument("--methods", default=",".join(ObserversStudyConfig.methods),
                     help="discretizations of s^r (irid, oustaloup); the first one is used where one is needed")
     ap.add_argument("--t-end", type=float, default=ObserversStudyConfig.t_end_s,

@@ -17,7 +17,6 @@ still scored and written; the exit code is then 1 (also when a bag was read only
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -26,6 +25,7 @@ from typing import Any, Sequence
 from ..bags import BagError
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, render_csv, render_markdown
 from ..scoring import Scores, ScoringError, run_from_bag, score_run
+from ..validation import OptionParser, path_option
 from ._common import LABEL, json_ready, pyplot
 
 __all__ = ["main", "write_outputs", "markdown_tables", "score_bags", "results_dict", "annotate_rows",
@@ -271,9 +271,9 @@ def score_bags(paths: Sequence[str], namespace: str | None = None, report=print)
 
 def main(argv: list[str]) -> int:
     """``ifoadrc score BAG... [--out DIR]``; returns 1 when a bag failed or was read in part."""
-    ap = argparse.ArgumentParser(prog="ifoadrc score", description=__doc__.splitlines()[0])
+    ap = OptionParser(prog="ifoadrc score", description=__doc__.splitlines()[0])
     ap.add_argument("bags", nargs="+", metavar="BAG", help="bag directories (or .mcap files)")
-    ap.add_argument("--out", type=Path, default=None, help="write tables, results.json and figures to DIR")
+    ap.add_argument("--out", type=path_option("--out", "dir"), default=None, help="write tables, results.json and figures to DIR")
     ap.add_argument("--namespace", default=None, help="namespace of the stack's topics (default: the one in the bag)")
     ap.add_argument("--no-figures", action="store_true", help="do not write the PNG step responses")
     args = ap.parse_args(argv)

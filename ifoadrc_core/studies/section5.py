@@ -15,7 +15,6 @@ K_fp and K_ip. Nothing is tuned: where the numbers disagree with the paper, the 
 """
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from dataclasses import asdict
@@ -23,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, render_markdown
+from ..validation import OptionParser, path_option
 from . import _section5_figures as fig
 from ._common import LABEL, json_ready, progress_printer
 from ._section5_config import ALGORITHMS, PAPER, SWEEPS, Section5Config, controller_config, plant_params
@@ -212,8 +212,8 @@ def run(cfg: Section5Config, outdir: Path | None, figures: bool = True) -> dict[
 
 def main(argv: list[str] | None = None) -> int:
     """``ifoadrc study section5 --out DIR [options]``; returns the exit code."""
-    ap = argparse.ArgumentParser(prog="ifoadrc study section5", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", required=True, type=Path, help="output directory")
+    ap = OptionParser(prog="ifoadrc study section5", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, type=path_option("--out", "dir"), help="output directory")
     ap.add_argument("--t-end", type=float, default=Section5Config.t_end_s, help="simulated time per run, s")
     ap.add_argument("--methods", default=",".join(Section5Config.methods),
                     help="discretizations of s^r to run (first = paper configuration)")

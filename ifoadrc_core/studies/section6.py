@@ -33,7 +33,7 @@ from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, speed_loop_b0, speed_loo
 from ..presets import PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, SECTION6, section6_scenario
 from ..simulation import Step, identify_speed_loop_plant, run_batch
 from . import _section6_figures as fig
-from ..validation import ALGORITHMS
+from ..validation import ALGORITHMS, OptionParser, path_option
 from ._common import LABEL, json_ready, progress_printer
 TS = 1.0 / SECTION6["current_loop_rate_hz"]
 _progress = progress_printer("section6")
@@ -334,8 +334,8 @@ def _write_table(outdir: Path, stem: str, rows: list, cols: tuple) -> str:
 
 def main(argv: list[str]) -> int:
     """``ifoadrc study section6 --out DIR [options]``; returns the exit code (2: bad options)."""
-    ap = argparse.ArgumentParser(prog="ifoadrc study section6", description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, type=Path, help="output directory")
+    ap = OptionParser(prog="ifoadrc study section6", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, type=path_option("--out", "dir"), help="output directory")
     ap.add_argument("--amplitude", type=float, default=1000.0, help="speed step 0 -> AMPLITUDE r/min (default 1000)")
     ap.add_argument("--duration", type=float, default=0.6, help="simulated time of each step run, s")
     ap.add_argument("--gain-scales", default="0.6,1.0,1.4", help="comma-separated K values")

@@ -1,0 +1,131 @@
+"""Bad options of ``ifoadrc stack`` and ``ifoadrc param`` are refused before anything starts.
+
+Each case runs the command as a subprocess (``python -m ifoadrc_ros.cli``, cwd a temporary
+directory holding the parameter files below) and expects exit code 2 and one stderr line naming
+the option and the value, without a traceback; the stack starts no node (no ``[stack] started``
+line) and rclpy is never initialised, so every case takes the start-up time of Python only. The
+parameter-file rules (a node's own section is strict, a wildcard ``/**`` section only warns) are
+also tested in-process with :func:`ifoadrc_ros.cli_checks.check_params_file`.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import assert_refused, run_cli, unwritable
+from ifoadrc_ros.cli_checks import check_namespace, check_node_name, check_param_pairs, check_params_file
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: name -> content of the parameter files written into the working directory of each case
+FILES = {
+    "list.yaml": "- plant\n- controller\n",
+    "empty.yaml": "",
+    "scalar_node.yaml": "plant: 3\n",
+    "no_ros_parameters.yaml": "/plant:\n  rate_hz: 1000.0\n",
+    "ros_parameters_scalar.yaml": "/plant:\n  ros__parameters: 3\n",
+    "wrong_type.yaml": "/plant:\n  ros__parameters:\n    rate_hz: fast\n",
+    "integer_for_double.yaml": "/**/controller:\n  ros__parameters:\n    omega_o: 700\n",
+    "out_of_range.yaml": "/**/controller:\n  ros__parameters:\n    gamma: 1.5\n",
+    "unknown_named.yaml": "/**/controller:\n  ros__parameters:\n    no_such: 1.0\n",
+    "unknown_nested.yaml": "/plant:\n  ros__parameters:\n    motor:\n      no_such: 1.0\n",
+    "bad_yaml.yaml": "/plant: [\n",
+}
+
+LONG_NS = "a b" * 2000
+
+#: (arguments, option named in the error, value named in the error)
+CASES = [
+    (["stack", "--duration", "-1"], "--duration", "-1.0"),
+    (["stack", "--duration=-1"], "--duration", "-1.0"),
+    (["stack", "--duration", "nan"], "--duration", "nan"),
+    (["stack", "--duration", "inf"], "--duration", "inf"),
+    (["stack", "--duration", "soon"], "--duration", "soon"),
+    (["stack", "--rate-hz", "nan"], "--rate-hz", "nan"),
+    (["stack", "--rate-hz", "0"], "--rate-hz", "0.0"),
+    (["stack", "--rate-hz", "1e9"], "--rate-hz", "1000000000.0"),
+    (["stack", "--grace", "-1"], "--grace", "-1.0"),
+    (["stack", "--controller-param", "omega_o:=abc"], "--controller-param", "omega_o:=abc"),
+    (["stack", "--controller-param", "gamma:=2.0"], "--controller-param", "gamma:=2.0"),
+    (["stack", "--controller-param", "omega_o"], "--controller-param", "omega_o"),
+    (["stack", "--controller-param", "no_such:=1"], "--controller-param", "no_such"),
+    (["stack", "--plant-param", "no_such:=1"], "--plant-param", "no_such"),
+    (["stack", "--plant-param", "load_torque_N_m:=[1"], "--plant-param", "load_torque_N_m:=[1"),
+    (["stack", "--namespace", "a b"], "--namespace", "a b"),
+    (["stack", "--namespace", "1abc"], "--namespace", "1abc"),
+    (["stack", "--namespace", "/x//y"], "--namespace", "/x//y"),
+    (["stack", "--namespace", "x/~y"], "--namespace", "x/~y"),
+    (["stack", "--namespace", LONG_NS], "--namespace", "a b"),
+    (["stack", "--log-dir", "file.txt/out"], "--log-dir", "file.txt/out"),
+    (["stack", "--log-dir", "/proc/ifoadrc_logs"], "--log-dir", "/proc/ifoadrc_logs"),
+    (["stack", "--record", "file.txt/bag"], "--record", "file.txt/bag"),
+    (["stack", "--params-file", "no_such.yaml"], "--params-file", "no_such.yaml"),
+    *((["stack", "--params-file", name], "--params-file", name) for name in FILES),
+    (["param", "--timeout", "nan", "list", "/controller"], "--timeout", "nan"),
+    (["param", "--timeout", "0", "get", "/controller", "algorithm"], "--timeout", "0"),
+    (["param", "list", "con troller"], "NODE", "con troller"),
+    (["param", "get", "/a//b", "x"], "NODE", "/a//b"),
+    (["param", "set", "/1node", "x", "1"], "NODE", "/1node"),
+]
+
+
+@pytest.fixture()
+def cwd(tmp_path):
+    unwritable(tmp_path)
+    for name, text in FILES.items():
+        (tmp_path / name).write_text(text)
+    return tmp_path
+
+
+@pytest.mark.parametrize("args, option, value", CASES, ids=[" ".join(c[0])[:60] for c in CASES])
+def test_bad_option_is_one_line_exit_2(args, option, value, cwd):
+    t0 = time.monotonic()
+    r = run_cli(args, cwd)
+    line = assert_refused(r, option, value)
+    assert line.startswith(f"ifoadrc {args[0]}: "), line
+    assert "[stack] started" not in r.stderr
+    assert time.monotonic() - t0 < 20.0
+    if args[0] == "stack":
+        assert not (cwd / "file.txt").is_dir()
+
+
+def test_long_value_is_capped(cwd):
+    line = assert_refused(run_cli(["stack", "--namespace", LONG_NS], cwd), "--namespace", "a b")
+    assert line.endswith("…")
+
+
+def test_params_file_rules(tmp_path):
+    nodes = ("plant", "controller")
+    wild = tmp_path / "wild.yaml"
+    wild.write_text("/**:\n  ros__parameters:\n    use_sim_time: false\n    other_pkg_gain: 2.0\n"
+                    "/**/controller:\n  ros__parameters:\n    omega_o: 700.0\n    gamma: 1e-1\n"
+                    "/other_node:\n  ros__parameters:\n    x: 1\n")
+    warnings = check_params_file("--params-file", str(wild), nodes)
+    assert len(warnings) == 2 and "'other_pkg_gain'" in warnings[0] and "/other_node" in warnings[1]
+    bad_wild = tmp_path / "bad_wild.yaml"
+    bad_wild.write_text("/**:\n  ros__parameters:\n    rate_hz: fast\n")  # a known name: its type is checked
+    with pytest.raises(ValueError, match=r"rate_hz='fast' is not allowed"):
+        check_params_file("--params-file", str(bad_wild), nodes)
+    for name in FILES:
+        f = tmp_path / name
+        f.write_text(FILES[name])
+        with pytest.raises(ValueError, match=rf"^--params-file='.*{name}' is not allowed: "):
+            check_params_file("--params-file", str(f), nodes)
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "config").glob("servo_*.yaml")), ids=lambda p: p.name)
+def test_shipped_params_files_pass(path):
+    assert check_params_file("--params-file", str(path), ("plant", "controller", "recorder")) == []
+
+
+def test_valid_names_and_pairs():
+    assert check_namespace("--namespace", "/a/b_2/") == "a/b_2"
+    assert check_namespace("--namespace", "") == ""
+    assert check_node_name("NODE", "/ns/controller") == "/ns/controller"
+    assert check_node_name("NODE", "controller") == "controller"
+    values = check_param_pairs("--controller-param", ["omega_o:=700", "gamma:=1e-1", "algorithm:=io",
+                                                      "use_sim_time:=true"], "controller")
+    assert values == {"omega_o": 700.0, "gamma": 0.1, "algorithm": "io", "use_sim_time": True}
+    assert isinstance(values["omega_o"], float)
