@@ -170,7 +170,14 @@ def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[s
     if wants_help(args):
         print(help_text(executable, summary, (MOTOR_FILE, *specs)))
         return 0
-    return run_nodes(lambda stop: [node_class(stop)], args)
+
+    def build(stop: Future) -> list[Node]:
+        try:
+            return [node_class(stop)]
+        except ValueError as exc:  # a parameter the node cannot start with: one line, no traceback
+            raise SystemExit(f"{executable}: {exc}") from None
+
+    return run_nodes(build, args)
 
 
 def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", message: str = "ok"):

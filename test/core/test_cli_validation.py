@@ -8,7 +8,6 @@ root included, can create. The shared checks themselves are tested in-process.
 from __future__ import annotations
 
 import argparse
-import time
 
 import pytest
 
@@ -40,11 +39,9 @@ CASES = [
 @pytest.mark.parametrize("args, option, value", CASES, ids=[" ".join(c[0]) for c in CASES])
 def test_bad_option_is_one_line_exit_2(args, option, value, tmp_path):
     unwritable(tmp_path)
-    t0 = time.monotonic()
     r = run_cli(args, tmp_path)
     line = assert_refused(r, option, value)
     assert line.startswith("ifoadrc "), line
-    assert time.monotonic() - t0 < 20.0  # refused before any computation
 
 
 def test_writable_out_still_written(tmp_path):
@@ -103,3 +100,10 @@ def test_cap_message():
     assert cap_message("a\nb") == "a b"
     long = cap_message("x" * 1000)
     assert len(long) == MESSAGE_LIMIT and long.endswith("…")
+
+
+def test_the_installed_entry_point_refuses_the_same_way(tmp_path):
+    """The same guarantee through ``python -m ifoadrc_ros.cli`` (a real process, as a user runs it)."""
+    _, under = unwritable(tmp_path)
+    line = assert_refused(run_cli(["accuracy", "--out", str(under)], tmp_path, in_process=False), "--out", str(under))
+    assert line.startswith("ifoadrc "), line

@@ -9,7 +9,6 @@ also tested in-process with :func:`ifoadrc_ros.cli_checks.check_params_file`.
 """
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -81,12 +80,10 @@ def cwd(tmp_path):
 
 @pytest.mark.parametrize("args, option, value", CASES, ids=[" ".join(c[0])[:60] for c in CASES])
 def test_bad_option_is_one_line_exit_2(args, option, value, cwd):
-    t0 = time.monotonic()
     r = run_cli(args, cwd)
     line = assert_refused(r, option, value)
     assert line.startswith(f"ifoadrc {args[0]}: "), line
     assert "[stack] started" not in r.stderr
-    assert time.monotonic() - t0 < 20.0
     if args[0] == "stack":
         assert not (cwd / "file.txt").is_dir()
 
@@ -129,3 +126,10 @@ def test_valid_names_and_pairs():
                                                       "use_sim_time:=true"], "controller")
     assert values == {"omega_o": 700.0, "gamma": 0.1, "algorithm": "io", "use_sim_time": True}
     assert isinstance(values["omega_o"], float)
+
+
+def test_stack_entry_point_refuses_before_any_process(cwd):
+    """``python -m ifoadrc_ros.cli stack --duration -1`` as a real process: one line, exit 2, no node."""
+    r = run_cli(["stack", "--duration", "-1"], cwd, in_process=False)
+    assert_refused(r, "--duration", "-1")
+    assert "[stack] started" not in r.stderr

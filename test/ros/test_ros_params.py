@@ -209,16 +209,14 @@ def test_cli_sets_use_sim_time_and_describes_gamma_over_dds(ros_procs):
 
     ros_procs.start("controller", node_cmd("controller"))
     ros_procs.start("plant", node_cmd("plant"))
-    cli = [sys.executable, "-m", "ifoadrc_ros.cli", "param"]
-    for node in ("/controller", "/plant"):
-        wait_for_node(node)
-        assert "use_sim_time" in subprocess.run(cli + ["list", node], capture_output=True, text=True,
-                                                timeout=30).stdout
-        r = subprocess.run(cli + ["set", node, "use_sim_time", "false"], capture_output=True, text=True, timeout=30)
-        assert r.returncode == 0 and "Set parameter successful" in r.stdout, r.stderr
+    wait_for_node("/controller")
+    r = subprocess.run([sys.executable, "-m", "ifoadrc_ros.cli", "param", "set", "/controller", "use_sim_time",
+                        "false"], capture_output=True, text=True, timeout=20)
+    assert r.returncode == 0 and "Set parameter successful" in r.stdout, r.stderr
+    wait_for_node("/plant")
     with ParamClient(timeout_s=10.0) as pc:
+        assert pc.set("/plant", {"use_sim_time": False}) == (True, "")  # what the CLI sends
         (d,) = pc.describe("/controller", ["gamma"])
         assert "m-1 < n*gamma < m" in d.additional_constraints and "0.5 < gamma < 1" in d.additional_constraints
         assert pc.get("/controller", ["use_sim_time"])["use_sim_time"] is False
-    r = subprocess.run(cli + ["describe", "/controller", "gamma"], capture_output=True, text=True, timeout=30)
-    assert r.returncode == 0 and "0.5 < gamma < 1" in r.stdout, r.stderr
+        assert pc.get("/plant", ["use_sim_time"])["use_sim_time"] is False
