@@ -24,6 +24,7 @@ from .simulation import ProfileLike, Scenario, Step
 from .validation import ALGORITHMS
 
 __all__ = ["SECTION5", "SECTION5_DESIGN", "section5_plant", "PAPER_SCALING", "PAPER_SPEED_LOOP_PLANT", "SECTION6",
+           "OBSERVER_PRESETS", "PAPER_SECTION5_OBSERVER", "PAPER_SECTION6_OBSERVER", "ACCURATE_OBSERVER",
            "section6_adrc_config", "section6_servo_config", "section6_scenario"]
 
 #: Section V loop: plant ``b / (s (s + a_o))`` (``eq_53_``), observer and gains.
@@ -88,6 +89,24 @@ SECTION6: dict[str, Any] = {
 }
 
 
+#: The paper's discretization of the FO/IFO-ESO in Section V: IRID order 7 (Chen's 200-sample
+#: window), the observer realized as printed (``eq_10`` with the IRID ``1/s^gamma``).
+PAPER_SECTION5_OBSERVER: dict[str, Any] = {"method": "irid", "order": 7, "fractional_options": (),
+                                           "realization": "faithful"}
+#: The paper's discretization of the FO/IFO-ESO in Section VI: IRID order 5, faithful.
+PAPER_SECTION6_OBSERVER: dict[str, Any] = {"method": "irid", "order": 5, "fractional_options": (),
+                                           "realization": "faithful"}
+#: The discretization that realizes the designed controller (docs/notes/accurate-operators):
+#: Oustaloup order 7 over [1e-2, 1e4] rad/s with the integral realization of ``1/s^gamma``.
+#: On the Section VI servo at K = 1 it is within 0.23 pp (FO) / 0.80 pp (IFO) of the continuous
+#: truth's overshoot and keeps integral action (|1 - y/r| <= 1.5e-6, d->y DC gain <= 3e-17).
+ACCURATE_OBSERVER: dict[str, Any] = {"method": "oustaloup", "order": 7,
+                                     "fractional_options": (("band", (0.01, 1.0e4)),),
+                                     "realization": "integral"}
+#: Observer presets by name: ``accurate`` (the design) and ``paper`` (Section VI as printed).
+OBSERVER_PRESETS: dict[str, dict[str, Any]] = {"accurate": ACCURATE_OBSERVER, "paper": PAPER_SECTION6_OBSERVER}
+
+
 def section6_adrc_config(
     algorithm: str = "ifo",
     gain_scale: float = 1.0,
@@ -101,6 +120,7 @@ def section6_adrc_config(
     method: str = SECTION6["method"],
     order: int = SECTION6["order"],
     realization: str = "faithful",
+    fractional_options: tuple[tuple[str, Any], ...] = (),
     kfp: float = SECTION6["kfp"],
     kip: float = SECTION6["kip"],
     kid_s: float = SECTION6["kid_s"],
@@ -123,9 +143,10 @@ def section6_adrc_config(
         Unit of the speed-loop output i_q*.
     b0 : float, optional
         Override of the nominal gain (per unit of speed per unit of output per s^2).
-    omega_o_rad_s, gamma, method, order, realization
-        Observer: bandwidth (rad/s), fractional order, discretization of s^r and its order, and
-        the realization of ``1/s^gamma`` (``ESOConfig``).
+    omega_o_rad_s, gamma, method, order, realization, fractional_options
+        Observer: bandwidth (rad/s), fractional order, discretization of s^r and its order, the
+        realization of ``1/s^gamma`` and the discretization's options (``band``, ``window``, ...;
+        ``ESOConfig``). ``**ACCURATE_OBSERVER`` or ``**PAPER_SECTION6_OBSERVER`` set all four.
     kfp, kip, kid_s : float
         K_fp, K_ip and K_id (s).
     speed_loop_rate_hz : float
@@ -149,7 +170,8 @@ def section6_adrc_config(
         kp, kd = pd_gains(gain_scale * kip, kid_s)
         return ADRCConfig(eso, kp, kd, u_min=-ulim, u_max=ulim)
     eso = ESOConfig(algorithm, b0, ts, omega_o_rad_s=omega_o_rad_s, gamma=gamma, plant_order=2,
-                    method=method, order=order, realization=realization)
+                    method=method, order=order, realization=realization,
+                    fractional_options=tuple(fractional_options))
     return ADRCConfig(eso, gain_scale * kfp, u_min=-ulim, u_max=ulim)
 
 
