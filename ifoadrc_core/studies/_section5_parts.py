@@ -14,6 +14,7 @@ from ..metrics import step_metrics
 from ..plants import LTIPlant
 from . import _section5_figures as fig
 from ._common import finite, progress_printer
+from ._continuous import continuous_rows
 from ._section5_config import (ALGORITHMS, PAPER, SWEEPS, Section5Config, _margins_dict, controller_config,
                                plant_params)
 
@@ -255,18 +256,9 @@ def continuous_part(cfg: Section5Config) -> tuple[list[dict[str, Any]], dict[tup
     runs : dict[tuple, tuple[numpy.ndarray, numpy.ndarray]]
         ``("continuous", alg, K) -> (t, y)``.
     """
-    rows, runs = [], {}
-    for alg in ALGORITHMS:
-        for K in cfg.gain_scales:
-            t, y = A.step_response(cfg.loop(alg, K), cfg.t_end_s)
-            y = y * cfg.reference
-            runs[("continuous", alg, K)] = (t, y)
-            m = step_metrics(t, y, reference=cfg.reference)
-            rows.append({"algorithm": alg, "gain_scale": K, "overshoot_pct": m.overshoot_pct,
-                         "settling_time_s": m.settling_time_s, "settling_time_5pct_s": m.settling_time_5pct_s,
-                         "rise_time_s": m.rise_time_s, "peak": m.peak / cfg.reference,
-                         "steady_state_error": m.steady_state_error / cfg.reference})
-    return rows, runs
+    loops = {(alg, K): cfg.loop(alg, K) for alg in ALGORITHMS for K in cfg.gain_scales}
+    rows, traces = continuous_rows(loops, cfg.t_end_s, cfg.reference)
+    return rows, {("continuous", alg, K): tr for (alg, K), tr in traces.items()}
 
 
 def plant_gain_tolerance(cfg: Section5Config) -> dict[str, Any]:
