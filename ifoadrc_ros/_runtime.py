@@ -180,7 +180,7 @@ def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[s
     return run_nodes(build, args)
 
 
-def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", message: str = "ok"):
+def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", message: str = "ok", error: str = ""):
     """A ``/diagnostics`` DiagnosticArray with one status ``<node>: <what>``.
 
     Parameters
@@ -194,13 +194,16 @@ def diagnostics_message(node: Node, what: str, values: dict, warn: str = "", mes
         Non-empty: level WARN with this message.
     message : str, optional
         Message of an OK status.
+    error : str, optional
+        Non-empty: level ERROR with this message (over ``warn``).
 
     Returns
     -------
     diagnostic_msgs.msg.DiagnosticArray
     """
-    st = DiagnosticStatus(level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK, hardware_id="ifoadrc",
-                          name=f"{node.get_fully_qualified_name()}: {what}", message=warn or message)
+    level = DiagnosticStatus.ERROR if error else DiagnosticStatus.WARN if warn else DiagnosticStatus.OK
+    st = DiagnosticStatus(level=level, hardware_id="ifoadrc", name=f"{node.get_fully_qualified_name()}: {what}",
+                          message=error or warn or message)
     st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     msg = DiagnosticArray(status=[st])
     msg.header.stamp = node.get_clock().now().to_msg()

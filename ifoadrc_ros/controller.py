@@ -23,6 +23,7 @@ effect at the start of the next step (the log line names that tick).
 from __future__ import annotations
 
 import math
+import struct
 import sys
 import time
 from collections import deque
@@ -35,6 +36,7 @@ from rclpy.task import Future
 
 from . import topics, transport
 from .cdr import JointStateCodec, parse_joint_state
+from .input_guard import InputGuard, bad_values
 from ._node_parameters import declare_checked
 from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
@@ -95,6 +97,9 @@ class ControllerNode(Node):
         self._mcodec = JointStateCodec(self.host.in_names, self.host.frame)
         self._ccodec = JointStateCodec(self.host.out_names)
         self._ecodec: JointStateCodec | None = None
+        self._guard = InputGuard("measurement", int(self._values["measurement.max_bad_samples"]))
+        self._last_good: tuple[float, ...] | None = None
+        self._held: tuple[int, bytes] = (-1, b"")  # stamp and answer of the last held (bad) sample
         self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
         self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
         self._send_cmd = transport.raw_publisher(self._cmd_pub)
@@ -159,19 +164,66 @@ class ControllerNode(Node):
             return
         self._topic_ref = float(msg.data)
 
-    def _relayout(self, data: bytes) -> tuple[int, int, tuple[float, ...]]:
-        sec, nsec, frame, names, position, _, _ = parse_joint_state(data)
-        if tuple(names) != self.host.in_names:
-            raise ValueError(f"measurement with names {names} (frame {frame!r}) does not fit the controller "
-                             f"(plant={self._values['plant']!r}: {list(self.host.in_names)})")
-        self._mcodec = JointStateCodec(self.host.in_names, frame)
-        return sec, nsec, tuple(position)
+    def _decode(self, data: bytes) -> tuple[int | None, int, tuple[float, ...], str]:
+        """``(sec, nanosec, values, reason)`` of a measurement; ``reason`` is ``""`` for a good one
+        (``input_guard.bad_values``), ``sec`` None when the message cannot be parsed at all."""
+        dec = self._mcodec.decode(data)
+        if dec is not None:
+            vals = dec[2]
+            total = sum(vals)
+            if total - total == 0.0:  # finite (one sum: the hot path's check)
+                return dec[0], dec[1], vals, ""
+            return dec[0], dec[1], vals, bad_values(self.host.in_names, self.host.in_names, vals)
+        try:
+            sec, nsec, frame, names, position, _, _ = parse_joint_state(data)
+        except (ValueError, struct.error) as exc:
+            return None, 0, (), f"unreadable message ({exc})"
+        reason = bad_values(self.host.in_names, names, position)
+        if not reason:  # another frame_id: the layout of the plant in use
+            self._mcodec = JointStateCodec(self.host.in_names, frame)
+        elif tuple(names) != self.host.in_names:
+            reason += f" (frame {frame!r}; plant={self._values['plant']!r})"
+        return sec, nsec, tuple(position), reason
+
+    def _on_bad(self, sec: int | None, nsec: int, vals: tuple[float, ...], reason: str) -> None:
+        """A bad measurement: dropped and counted. One of the plant's layout with a value that is
+        not finite and a new stamp is answered with the last good sample (the safe output once
+        ``measurement.max_bad_samples`` follow each other), so a lockstep plant goes on; any
+        other (unreadable, other names or lengths: not this plant's) gets no answer."""
+        verdict = self._guard.bad(reason)
+        if verdict.log and verdict.safe:  # rclpy: one severity per call site
+            self.get_logger().error(verdict.log)
+        elif verdict.log:
+            self.get_logger().warning(verdict.log)
+        if sec is None or self._last_good is None or len(vals) != len(self._last_good) or "not finite" not in reason:
+            return
+        stamp = sec * _NS + nsec
+        if stamp == self._held[0]:  # retransmitted: same answer
+            self._send_cmd(self._held[1])
+            return
+        if stamp <= self._last_stamp:
+            return
+        if verdict.safe:
+            reply = self._ccodec.encode(sec, nsec, (0.0,) * len(self.host.out_names))
+        else:
+            t = round(stamp / self._ts_ns) * self._ts
+            ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
+            reply = self._ccodec.encode(sec, nsec, self.host.step(t, self._last_good, ref))
+        self._send_cmd(reply)
+        self._held = (stamp, reply)  # not the last good stamp: a foreign stamp cannot move the loop's time
 
     def _on_measurement(self, data: bytes) -> None:
         t0 = time.perf_counter()
         try:
-            dec = self._mcodec.decode(data) or self._relayout(data)
-            sec, nsec, vals = dec
+            sec, nsec, vals, reason = self._decode(data)
+            if reason:
+                self._on_bad(sec, nsec, vals, reason)
+                return
+            if self._guard.consecutive:
+                line = self._guard.good()
+                if line:
+                    self.get_logger().info(line)
+            self._last_good = vals
             stamp = sec * _NS + nsec
             if stamp == self._last_stamp:
                 self._send_cmd(self._last_reply)  # retransmitted measurement: same answer
@@ -227,7 +279,7 @@ class ControllerNode(Node):
         if self._stop.done():  # refused already: answer nothing until the node is gone
             return True
         diffs = self._period_diffs
-        diffs.append(stamp - self._last_stamp)
+        diffs.append(stamp - max(self._last_stamp, self._held[0]))  # a held bad sample was a period too
         lockstep = self._values["timing"] == "lockstep"
         if not lockstep and len(diffs) < PERIOD_SAMPLES:
             return False
@@ -266,11 +318,13 @@ class ControllerNode(Node):
         def pct(xs, q):
             return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else 0.0
 
+        bad, bad_warn = self._guard.status()
         self._diag_pub.publish(diagnostics_message(self, "servo", {
             "steps": self._steps, "tick": self.host.tick, "param_seq": self._param_seq,
             "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
-            "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}"},
-            warn=self._period_warn, message=self.host.label))
+            "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}", **bad},
+            warn="; ".join(w for w in (self._period_warn, bad_warn) if w), message=self.host.label,
+            error=bad_warn if self._guard.safe else ""))
 
 
 SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current loop (or, with plant:=lti, the "

@@ -97,6 +97,9 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("realtime.priority", 0, "SCHED_FIFO priority of the node's executor thread (0: normal scheduling; needs "
          "CAP_SYS_NICE)", "", 0, 99, read_only=True),
     Spec("stability_check", True, "reject parameter sets the discrete-time stability check finds unstable"),
+    Spec("measurement.max_bad_samples", 16, "consecutive bad measurements (unreadable, other names or lengths, "
+         "not finite) after which the safe output (zero command) replaces the control until a good one arrives; "
+         "a single bad one is dropped and answered with the last good sample", "", 1, 1000000),
     Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
 )
 

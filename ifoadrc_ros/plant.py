@@ -14,6 +14,7 @@ parameter, so a caller sees it through the parameter services), ``paused`` resum
 """
 from __future__ import annotations
 
+import struct
 import sys
 import threading
 from typing import Any
@@ -29,6 +30,7 @@ from . import topics, transport
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
+from .input_guard import InputGuard, bad_values
 from .parameters import candidate
 from .plant_params import CORE_NAMES, PLANT_SPECS, plant_host, plant_models
 from .timing import PlantPort, PlantTiming, run_periodic
@@ -58,6 +60,7 @@ class PlantNode(Node, PlantPort):
         self.timing = PlantTiming(self.host, v, self)
         self._codec = JointStateCodec(self.host.out_names, self.host.frame)
         self._cmd_codecs: dict[tuple[str, ...], JointStateCodec] = {}
+        self._guard = InputGuard("command")  # counts and log rate; a bad command is never applied
         self._data = b""
         self._meas_pub = self.create_publisher(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
                                                transport.LOOP_QOS)
@@ -115,8 +118,14 @@ class PlantNode(Node, PlantPort):
         for names, codec in self._cmd_codecs.items():
             dec = codec.decode(data)
             if dec is not None:
+                total = sum(dec[2])
+                if total - total != 0.0:  # not finite: never into the plant state
+                    raise ValueError(bad_values(names, names, dec[2]) or "a command value is not finite")
                 return dec[0], dec[1], self.host.command(names, dec[2])
         sec, nsec, _, names, position, _, _ = parse_joint_state(data)
+        reason = bad_values(names, names, position)
+        if reason:
+            raise ValueError(reason)
         cmd = self.host.command(tuple(names), position)
         self._cmd_codecs[tuple(names)] = JointStateCodec(names)
         return sec, nsec, cmd
@@ -124,8 +133,10 @@ class PlantNode(Node, PlantPort):
     def _on_command(self, data: bytes) -> None:
         try:
             sec, nsec, cmd = self._decode_command(data)
-        except ValueError as exc:
-            self.get_logger().error(str(exc))
+        except (ValueError, struct.error) as exc:
+            line = self._guard.bad(str(exc)).log
+            if line:
+                self.get_logger().error(line)
             self.timing.bad_command()
             return
         self.timing.on_command((sec, nsec), cmd)
@@ -198,7 +209,9 @@ class PlantNode(Node, PlantPort):
 
     def _publish_diagnostics(self) -> None:
         vals, warn = self.timing.diagnostics()
-        self._diag_pub.publish(diagnostics_message(self, "plant", vals, warn=warn))
+        bad, bad_warn = self._guard.status()
+        self._diag_pub.publish(diagnostics_message(self, "plant", {**vals, **bad},
+                                                   warn="; ".join(w for w in (warn, bad_warn) if w)))
 
     def close(self) -> None:
         """Before the node goes: stop the realtime thread, let every subscriber acknowledge the last
