@@ -1,17 +1,15 @@
 """``main`` of the bag nodes (``recorder``, ``replay``): both run their own loop, not a spin.
 
 rclpy's signal handlers are disabled (after SIGTERM they shut the context down under a waiting
-SingleThreadedExecutor, which then raises from its wait set, see ``_runtime.py``): Python
-handlers for SIGINT/SIGTERM set ``stop`` instead, the node's loop ends at its next check, and
+SingleThreadedExecutor, which then raises from its wait set, see ``_runtime.py``): SIGINT/SIGTERM
+only set ``stop`` (``_signals.STOP``, async-signal-safe), the node's loop ends at its next check, and
 the node is closed while the context is still valid (the recorder drains what is queued and
 finalizes its bag there, on every path), destroyed, and rclpy shut down. Bad input raises
 ``SystemExit("<one line>")`` in the node: printed to stderr, exit code 2.
 """
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 from typing import Callable, Sequence
 
 import rclpy
@@ -20,12 +18,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ._runtime import wants_help
+from ._signals import STOP, StopFlag
 from .parameters import Spec, help_text
 
 __all__ = ["run_bag_node"]
 
 
-def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, threading.Event], None],
+def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, StopFlag], None],
                  argv: Sequence[str] | None = None, usage: tuple[str, str, Sequence[Spec]] | None = None) -> int:
     """``main`` of a bag node: init, ``node = factory()``, ``work(node, executor, stop)``, then close, destroy,
     shut down.
@@ -35,7 +34,7 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, thre
     factory : callable
         Builds the node (``SystemExit("<one line>")`` on bad input: printed, exit code 2).
     work : callable
-        ``work(node, executor, stop)``: the node's loop, until ``stop`` (a ``threading.Event``
+        ``work(node, executor, stop)``: the node's loop, until ``stop`` (a ``StopFlag``
         set by SIGINT/SIGTERM) is set or the work is done.
     argv : sequence of str, optional
         Command line (default ``sys.argv``).
@@ -51,10 +50,8 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, thre
     if usage is not None and wants_help(args):
         print(help_text(*usage))
         return 0
+    stop = STOP.install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = factory()
@@ -75,6 +72,5 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, thre
                 print(summary, flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        STOP.restore()
     return 0

@@ -5,8 +5,9 @@ rclpy behaviour this module works around:
 * ``rclpy.experimental.EventsExecutor.spin()`` ignores SIGINT/SIGTERM (rclpy's own signal
   handler shuts the context down, the events executor never notices and the process hangs);
   ``SingleThreadedExecutor`` raises from inside its wait set after SIGTERM. So rclpy's handlers
-  are disabled, Python handlers complete a stop future, and the executor spins in slices of
-  ``SPIN_SLICE_S`` so the handlers run even when no message arrives.
+  are disabled, the signals only set ``_signals.STOP`` (async-signal-safe: see ``_signals``), and
+  the executor spins in slices of ``SPIN_SLICE_S``; between two slices the loop turns a set flag
+  into the stop future's result, so a signal is served even when no message arrives.
 * Callbacks taking message info crash the events executor; the nodes use message-only
   callbacks (raw bytes on the loop topics).
 
@@ -17,7 +18,6 @@ exit code, then destroy every node and shut down on every path.
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from typing import Callable, Sequence
 
@@ -30,6 +30,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
+from ._signals import STOP
 from .parameters import MOTOR_FILE, help_text
 
 __all__ = ["run_nodes", "make_executor", "EXECUTORS", "SPIN_SLICE_S", "request_stop", "wants_help", "node_main",
@@ -109,15 +110,9 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
         The requested exit code (0 after a signal).
     """
     args = list(sys.argv if argv is None else argv)
+    STOP.install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = Future()
-    previous = {}
-
-    def on_signal(signum, _frame):
-        request_stop(stop, 0)
-
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        previous[sig] = signal.signal(sig, on_signal)
     nodes: list[Node] = []
     ex = None
     try:
@@ -126,6 +121,9 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
         for node in nodes:
             ex.add_node(node)
         while not stop.done():
+            if STOP.is_set():
+                request_stop(stop, 0)
+                break
             ex.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
         return int(stop.result())
     finally:
@@ -141,8 +139,7 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        STOP.restore()
 
 
 def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[str] | None = None) -> int:

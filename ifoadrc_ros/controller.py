@@ -22,6 +22,11 @@ effect at the start of the next step (the log line names that tick).
 """
 from __future__ import annotations
 
+from ._signals import STOP as _STOP
+
+if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
+    _STOP.install()
+
 import math
 import struct
 import sys

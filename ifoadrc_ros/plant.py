@@ -14,6 +14,11 @@ parameter, so a caller sees it through the parameter services), ``paused`` resum
 """
 from __future__ import annotations
 
+from ._signals import STOP as _STOP
+
+if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
+    _STOP.install()
+
 import struct
 import sys
 import threading

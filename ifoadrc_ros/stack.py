@@ -30,6 +30,7 @@ import yaml
 
 from ifoadrc_core.validation import OptionParser, cap_message, check_writable_dir, number_option, usage_error
 
+from ._signals import StopFlag
 from .cli_checks import check_namespace, check_param_pairs, check_params_file
 from .plant_params import PLANT_SPECS
 from .processes import ProcessGroup
@@ -185,12 +186,7 @@ def main(argv: list[str]) -> int:
     params_path = os.path.join(tmp.name, "stack_params.yaml")
     _write_params(args, params_path)
     group = ProcessGroup(new_session=False)  # the nodes share the launcher's group and die with it
-    received: list[int] = []
-
-    def on_signal(signum, _frame):
-        received.append(signum)
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    received = StopFlag().install()  # async-signal-safe: the handler only stores the signal
     logs = []
     code = 0
     try:
@@ -202,7 +198,7 @@ def main(argv: list[str]) -> int:
                 logs.append(out)
             child = group.start(name, cmd, stdout=out, stderr=out)
             print(f"[stack] started {name} (pid {child.pid})", file=sys.stderr, flush=True)
-        while not received:
+        while not received.is_set():
             done = group.poll()
             if done:
                 first = done[0]
@@ -211,8 +207,8 @@ def main(argv: list[str]) -> int:
                 code = rc if rc else 0
                 break
             time.sleep(0.05)
-        if received:
-            print(f"[stack] {signal.Signals(received[0]).name}: stopping the nodes", file=sys.stderr, flush=True)
+        if received.is_set():
+            print(f"[stack] {signal.Signals(received.signum).name}: stopping the nodes", file=sys.stderr, flush=True)
         # the loop nodes first (they flush their last messages to the recorder), then the recorder
         results = group.stop(grace_s=args.grace, only=[c.name for c in group.children if c.name != "recorder"])
         results.update(group.stop(grace_s=args.grace, only=["recorder"]))
@@ -223,8 +219,7 @@ def main(argv: list[str]) -> int:
         return code
     finally:
         group.stop(grace_s=1.0, term_s=1.0)
-        for s, h in old.items():
-            signal.signal(s, h)
+        received.restore()
         for f in logs:
             f.close()
         tmp.cleanup()
