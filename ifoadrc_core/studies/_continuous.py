@@ -76,8 +76,8 @@ def section6_loop(algorithm: str, gain_scale: float = 1.0, *, motor: PMSMParams 
     return A.ADRCLoop(algorithm, a, float(num[0]), b0, omega_o_rad_s, gamma, kp=gain_scale * SECTION6["kfp"])
 
 
-def continuous_rows(loops: dict[tuple[str, float], A.ADRCLoop], t_end_s: float, reference: float = 1.0
-                    ) -> tuple[list[dict[str, Any]], dict[tuple[str, float], tuple[np.ndarray, np.ndarray]]]:
+def continuous_rows(loops: dict[tuple[str, float], A.ADRCLoop], t_end_s: float, reference: float = 1.0,
+                    terms: int = 2 ** 15) -> tuple[list[dict[str, Any]], dict[tuple[str, float], tuple[np.ndarray, np.ndarray]]]:
     """``table_continuous`` rows and traces of the loops ``{(algorithm, K): loop}``.
 
     Parameters
@@ -89,6 +89,8 @@ def continuous_rows(loops: dict[tuple[str, float], A.ADRCLoop], t_end_s: float, 
         mean of its last 2 %) compares like with like.
     reference : float
         Step height (the traces are scaled to it).
+    terms : int
+        Terms of the Laplace inversion (``analysis.step_response``; 2^15 gives 16385 samples).
 
     Returns
     -------
@@ -99,7 +101,7 @@ def continuous_rows(loops: dict[tuple[str, float], A.ADRCLoop], t_end_s: float, 
     """
     rows, traces = [], {}
     for (alg, k), loop in loops.items():
-        t, y = A.step_response(loop, t_end_s)
+        t, y = A.step_response(loop, t_end_s, terms)
         y = y * reference
         traces[(alg, k)] = (t, y)
         rows.append(step_row(alg, k, t, y, reference))

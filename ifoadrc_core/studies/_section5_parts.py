@@ -13,6 +13,7 @@ from ..controllers import ADRCController
 from ..metrics import step_metrics
 from ..plants import LTIPlant
 from . import _section5_figures as fig
+from ._claims import fluctuation_claim, row_at, settling_claim
 from ._common import finite, progress_printer
 from ._continuous import continuous_rows
 from ._section5_config import (ALGORITHMS, PAPER, SWEEPS, Section5Config, _margins_dict, controller_config,
@@ -286,10 +287,6 @@ def plant_gain_tolerance(cfg: Section5Config) -> dict[str, Any]:
 # claims of the paper, checked with the numbers
 
 
-def _row(rows, alg, K):
-    return next(r for r in rows if r["algorithm"] == alg and r["gain_scale"] == K)
-
-
 def claims(res: dict[str, Any]) -> list[dict[str, Any]]:
     """Each claim of Sections IV-V with the numbers that decide it (paper configuration first).
 
@@ -319,7 +316,7 @@ def claims(res: dict[str, Any]) -> list[dict[str, Any]]:
         runs["continuous"] = res["table_continuous"]
         flucts["continuous"] = res["overshoot_fluctuation_continuous"]
     for key, rows in runs.items():
-        io, fo, ifo = (_row(rows, a, 1.0) for a in ALGORITHMS)
+        io, fo, ifo = (row_at(rows, a, 1.0) for a in ALGORITHMS)
         out.append({"claim": "IFO-ADRC has a smaller overshoot than FO-ADRC", "run": key,
                     "holds": ifo["overshoot_pct"] < fo["overshoot_pct"],
                     "numbers": f"IFO {ifo['overshoot_pct']:.2f} %, FO {fo['overshoot_pct']:.2f} %"})
@@ -328,14 +325,9 @@ def claims(res: dict[str, Any]) -> list[dict[str, Any]]:
                                   and abs(io["overshoot_pct"] - ifo["overshoot_pct"]) < 0.25 * fo["overshoot_pct"]),
                     "numbers": f"IO {io['overshoot_pct']:.2f} %, IFO {ifo['overshoot_pct']:.2f} %, "
                                f"FO {fo['overshoot_pct']:.2f} %"})
-        ts = {a: _row(rows, a, 1.0)["settling_time_s"] for a in ALGORITHMS}
-        ok = ts["ifo"] is not None and all(ts[a] is None or ts["ifo"] < ts[a] for a in ("io", "fo"))
-        out.append({"claim": "IFO-ADRC settles (2 %) faster than IO- and FO-ADRC", "run": key, "holds": bool(ok),
-                    "numbers": ", ".join(f"{a.upper()} {'never' if v is None else f'{v:.4f} s'}" for a, v in ts.items())})
-        fl = flucts[key]
-        out.append({"claim": "IFO-ADRC has the smallest overshoot fluctuation (robust to K)", "run": key,
-                    "holds": bool(fl["ifo"] < min(fl["io"], fl["fo"])),
-                    "numbers": ", ".join(f"{a.upper()} {v:.4f}" for a, v in fl.items())})
+        settle = settling_claim(rows, key)
+        del settle["gain_scale"]
+        out += [settle, fluctuation_claim(flucts[key], key)]
     mse = res["mse"]
     out.append({"claim": "P_ifo approximates 1/s^1.5 better than P_fo (Fig. 4-5)",
                 "holds": bool(mse["base"]["share_of_band_ifo_below_fo"] > 0.5),

@@ -10,7 +10,8 @@ from ._common import pyplot
 
 
 def step_family(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]], reference_rpm: float,
-                title: str, current: Sequence[tuple[str, np.ndarray, np.ndarray]] = ()) -> None:
+                title: str, current: Sequence[tuple[str, np.ndarray, np.ndarray]] = (),
+                dashed: Sequence[tuple[str, np.ndarray, np.ndarray]] = ()) -> None:
     """Speed responses of several runs, with the reference and the ±2 % band.
 
     Parameters
@@ -24,6 +25,8 @@ def step_family(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]]
     title : str
     current : sequence of (str, numpy.ndarray, numpy.ndarray)
         Optional lower panel: (label, t in s, q-axis current reference i_q* in A).
+    dashed : sequence of (str, numpy.ndarray, numpy.ndarray)
+        Further speed curves drawn dashed in the colours of ``curves`` (the continuous truth).
     """
     plt = pyplot()
     rows = 2 if current else 1
@@ -34,10 +37,13 @@ def step_family(path: Path, curves: Sequence[tuple[str, np.ndarray, np.ndarray]]
     ax.fill_between([0, t_end], 0.98 * reference_rpm, 1.02 * reference_rpm, color="0.85", lw=0, label="±2 %")
     for label, t, y in curves:
         ax.plot(t, y, lw=1.2, label=label)
+    for i, (label, t, y) in enumerate(dashed):
+        ax.plot(t, y, lw=1.0, ls="--", color=f"C{i}", label=label)
+    n_labels = len(curves) + len(dashed)
     ax.set_ylabel("speed feedback n_f (r/min)")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7 if len(curves) > 5 else 8, loc="lower right", ncol=2 if len(curves) > 5 else 1)
+    ax.legend(fontsize=7 if n_labels > 5 else 8, loc="lower right", ncol=2 if n_labels > 5 else 1)
     if current:
         ax2 = axes[1, 0]
         for label, t, i in current:

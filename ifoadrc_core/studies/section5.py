@@ -24,6 +24,7 @@ from typing import Any
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, render_markdown
 from ..validation import OptionParser, path_option
 from . import _section5_figures as fig
+from ._claims import claims_markdown
 from ._common import LABEL, json_ready, progress_printer
 from ._section5_config import ALGORITHMS, PAPER, SWEEPS, Section5Config, controller_config, plant_params
 from ._section5_parts import (claims, continuous_part, frequency_part, mse_part, plant_gain_tolerance,
@@ -129,9 +130,7 @@ def summary_markdown(cfg: Section5Config, res: dict[str, Any]) -> str:
               f"{d['fair_pd_for_paper_rounded_targets']['kid']:.6f} |",
               f"| derivative from z2 (textbook ESO) | {d['fair_pd_derivative_from_z2']['kip']:.4f} | "
               f"{d['fair_pd_derivative_from_z2']['kid']:.6f} |", "",
-              "| Claim | Run | Holds | Numbers |", "|:---|:---|:---|:---|"]
-    for c in res["claims"]:
-        lines.append(f"| {c['claim']} | {c.get('run', '-')} | {'yes' if c['holds'] else '**no**'} | {c['numbers']} |")
+              claims_markdown(res["claims"]).rstrip("\n")]
     lines += ["", "| Steady state (t -> inf, exact DC of the loop) | " + " | ".join(LABEL[a] for a in ALGORITHMS) + " |",
               "|:---|" + "---:|" * 3]
     for key, st in res["steady_state"].items():
