@@ -74,8 +74,13 @@ def fluctuation_claim(fluctuation: dict[str, float], run: str,
 
 
 def claims_markdown(claims: Sequence[dict[str, Any]]) -> str:
-    """A Markdown table ``Claim | Run | Holds | Numbers`` (``**no**`` where a claim fails)."""
+    """A Markdown table ``Claim | Run | Holds | Numbers`` (``**no**`` where a claim fails; a ``|``
+    inside a cell is escaped)."""
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
     lines = ["| Claim | Run | Holds | Numbers |", "|:---|:---|:---|:---|"]
     for c in claims:
-        lines.append(f"| {c['claim']} | {c.get('run', '-')} | {'yes' if c['holds'] else '**no**'} | {c['numbers']} |")
+        lines.append(f"| {cell(c['claim'])} | {c.get('run', '-')} | {'yes' if c['holds'] else '**no**'} | "
+                     f"{cell(c['numbers'])} |")
     return "\n".join(lines) + "\n"

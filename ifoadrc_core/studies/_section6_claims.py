@@ -154,7 +154,7 @@ def robustness_claim(rows: Sequence[dict[str, Any]], run: str) -> dict[str, Any]
         d, at = max(changes)
         worst[alg] = math.inf if unstable else d
         parts.append(f"{alg.upper()} " + (f"unstable with {', '.join(unstable)}, " if unstable else "")
-                     + f"max |d overshoot| {d:.2f} pp ({at}{', stable ones' if unstable else ''})")
+                     + f"max overshoot change {d:.2f} pp ({at}{', stable ones' if unstable else ''})")
     holds = math.isfinite(worst["ifo"]) and worst["ifo"] < min(worst["io"], worst["fo"])
     return {"claim": "IFO-ADRC is the most robust to plant-parameter variations (robustness table, K = 1)",
             "run": run, "holds": bool(holds), "numbers": "; ".join(parts)}

@@ -201,7 +201,7 @@ def test_claims_follow_the_numbers_both_ways():
     c = claims({"paper": table({"io": 20, "fo": 30, "ifo": 10}, {"io": 0.3, "fo": 0.4, "ifo": 0.2})},
                {"paper": {"io": 0.2, "fo": 0.3, "ifo": 0.1}}, {"paper": unstable})[-1]
     assert not c["holds"] and "IFO unstable with J x 2" in c["numbers"]
-    assert "IO max |d overshoot| 5.00 pp (J x 2)" in c["numbers"]
+    assert "IO max overshoot change 5.00 pp (J x 2)" in c["numbers"]
 
 
 def io_state_space(loop):
