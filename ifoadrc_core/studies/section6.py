@@ -509,8 +509,7 @@ def _figures(outdir: Path, amp: float, scales: tuple, traces_by: dict, cont_trac
     for a, stem in names.items():
         trs = [(k, traces_by["paper"][(a, k)]) for k in scales]
         fig.step_family(outdir / f"{stem}.png", [(f"K = {k:g}", tr.t_s, tr.speed_rpm) for k, tr in trs], amp,
-                        f"{LABEL[a]} speed servo, gain variations (paper's observer; "
-                        f"dashed: continuous design)",
+                        f"{LABEL[a]}: gain variations, paper's observer (dashed: continuous design)",
                         [(f"K = {k:g}", tr.t_s, tr.i_q_ref_A) for k, tr in trs],
                         dashed=[(f"K = {k:g}, continuous", *cont_traces[(a, k)]) for k in scales])
     if 1.0 in scales:

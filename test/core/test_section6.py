@@ -270,3 +270,13 @@ def test_study_rejects_steps_beyond_rated_speed(tmp_path, capsys):
     assert "amplitude=3500.0 is out of range" in err and "3000 r/min" in err
     assert section6.main(["--out", str(tmp_path), "--gain-scales", "a,b"]) == 2
     assert "gain_scales='a,b' is not allowed" in capsys.readouterr().err
+
+
+def test_step_family_draws_the_continuous_truth_dashed(tmp_path):
+    from ifoadrc_core.studies import _section6_figures as fig
+
+    t = np.linspace(0.0, 0.1, 50)
+    path = tmp_path / "f.png"
+    fig.step_family(path, [("servo", t, 1000.0 * (1 - np.exp(-50 * t)))], 1000.0, "title",
+                    dashed=[("continuous", t, 1000.0 * (1 - np.exp(-60 * t)))])
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
