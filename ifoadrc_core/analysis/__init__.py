@@ -17,6 +17,8 @@
   :func:`ifoadrc_core.statespace.feedback_compose`.
 * discrete loop: :func:`discrete_loop_response`, :func:`discrete_margins`,
   :func:`discrete_steady_state`.
+* operator accuracy at the loop: :func:`loop_operator_accuracy` (each ``s^r`` of the ESO against
+  ``(j w)^r`` at the nominal loop's crossover, over ``[omega_c/10, pi/(2 ts)]``, and its DC gain).
 """
 from ._closed_forms import (delta_fo, delta_ifo, delta_o, eso_den_ifo, mse, p_fo, p_ifo, p_io, z1_over_y_fo,
                             z1_over_y_ifo, z1_over_y_io)
@@ -26,6 +28,9 @@ from ._discrete import (DiscreteLoopResponse, SteadyState, continuous_steady_sta
 from ._loop import (ADRCLoop, LoopResponse, LoopSolution, loop_response, model_error, open_loop, plant_freqresp,
                     solve_loop, solve_loop_at)
 from ._operators import ContinuousOperator, DiscreteOperator, LaplaceOperator
+from ._operator_accuracy import (CROSSOVER_TOLERANCE_DB, CROSSOVER_TOLERANCE_DEG, POINTS_PER_DECADE,
+                                 LoopOperatorAccuracy, OperatorAccuracy, crossover_rad_s, log_grid, loop_operator_accuracy, nominal_loop,
+                                 operator_accuracy, operator_error)
 from ._lti import plant_ss_continuous, plant_ss_zoh
 from ._margins import FairPD, Margins, fair_pd, margin
 from ._timeresp import invert_laplace, step_response
@@ -45,4 +50,6 @@ __all__ = [
     "plant_ss_continuous", "plant_ss_zoh",
     "DiscreteLoopResponse", "SteadyState", "discrete_loop_response", "discrete_margins", "discrete_steady_state",
     "continuous_steady_state", "plant_with_disturbance_zoh", "invert_laplace", "step_response",
+    "CROSSOVER_TOLERANCE_DB", "CROSSOVER_TOLERANCE_DEG", "POINTS_PER_DECADE", "OperatorAccuracy",
+    "LoopOperatorAccuracy", "log_grid", "operator_error", "nominal_loop", "crossover_rad_s", "operator_accuracy", "loop_operator_accuracy",
 ]

@@ -33,8 +33,8 @@ Realization (how the laws become one discrete state space)
 Measurements of this realization and the alternatives that were rejected: ``docs/design.md``.
 """
 from ._config import KINDS, REALIZATIONS, ESOConfig, binomial_gains
-from ._eso import DiscreteESO, add_eso, continuous_freqresp, fractional_ss, integer_ss, make_observer
+from ._eso import DiscreteESO, ESOOperator, add_eso, continuous_freqresp, eso_operators, fractional_ss, integer_ss, make_observer
 from ._network import LinearNetwork, Structured
 
 __all__ = ["ESOConfig", "make_observer", "DiscreteESO", "binomial_gains", "continuous_freqresp", "KINDS",
-           "REALIZATIONS", "LinearNetwork", "Structured", "add_eso", "fractional_ss", "integer_ss"]
+           "REALIZATIONS", "LinearNetwork", "Structured", "add_eso", "fractional_ss", "integer_ss", "eso_operators", "ESOOperator"]

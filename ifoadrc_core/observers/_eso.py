@@ -13,17 +13,19 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
 
-from ..fractional import discretize
+from ..fractional import FractionalFilter, discretize
 from ._config import ESOConfig
 from ..statespace import SS, series, ss_freqresp
 from ._network import LinearNetwork
 
-__all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_ss", "continuous_freqresp"]
+__all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_ss", "continuous_freqresp",
+           "eso_operators", "ESOOperator"]
 
 
 @functools.lru_cache(maxsize=256)
@@ -74,20 +76,41 @@ def integer_ss(cfg: ESOConfig, k: int) -> SS:
     return tuple(m.copy() for m in ss)  # type: ignore[return-value]
 
 
-def _integrator(cfg: ESOConfig) -> SS:
-    """``1/s^gamma``: direct (``faithful``) or ``(1/s) s^(1-gamma)`` (``integral``, pole at z = 1)."""
+def _parts(cfg: ESOConfig, name: str) -> tuple[tuple[float, bool], ...]:
+    """Factors ``(r, integer)`` of the FO/IFO-ESO operator ``name`` in series order.
+
+    ``I_gamma`` = ``1/s^gamma``: direct (``faithful``) or ``s^(1-gamma) (1/s)`` (``integral``, pole at
+    z = 1); ``D_gamma`` = ``s^gamma`` (same method, same integer rule: the exact inverse of ``I_gamma`` for
+    IRID and Oustaloup); ``D_chi`` =
+    ``s^(chi-k) s^k``, ``k = floor(chi)`` (the integer part a separate block in :func:`add_eso`).
+    """
     g = cfg.rho
+    if name == "D_chi":
+        chi, k = cfg.chi, _chi_integer_part(cfg)
+        return ((float(k), True),) if chi == k else ((chi - k, False),) + (((float(k), True),) if k else ())
+    sign = -1.0 if name == "I_gamma" else 1.0
     if cfg.realization == "integral":
-        return series(fractional_ss(cfg, 1.0 - g), integer_ss(cfg, -1))
-    return fractional_ss(cfg, -g)
+        return ((sign * (g - 1.0), False), (sign, True))
+    return ((sign * g, False),)
+
+
+def _parts_ss(cfg: ESOConfig, parts: tuple[tuple[float, bool], ...]) -> SS:
+    """The series realization of :func:`_parts` (cached discretizations)."""
+    blocks = [integer_ss(cfg, int(r)) if integer else fractional_ss(cfg, r) for r, integer in parts]
+    out = blocks[0]
+    for b in blocks[1:]:
+        out = series(out, b)
+    return out
+
+
+def _integrator(cfg: ESOConfig) -> SS:
+    """``1/s^gamma`` of the observer rows (:func:`_parts` ``I_gamma``)."""
+    return _parts_ss(cfg, _parts(cfg, "I_gamma"))
 
 
 def _differentiator(cfg: ESOConfig) -> SS:
-    """``s^gamma``: the exact inverse of :func:`_integrator` (same fit, same integer rule)."""
-    g = cfg.rho
-    if cfg.realization == "integral":
-        return series(fractional_ss(cfg, g - 1.0), integer_ss(cfg, 1))
-    return fractional_ss(cfg, g)
+    """``s^gamma``: the exact inverse of :func:`_integrator` (:func:`_parts` ``D_gamma``)."""
+    return _parts_ss(cfg, _parts(cfg, "D_gamma"))
 
 
 def _zoh_io(cfg: ESOConfig) -> SS:
@@ -106,6 +129,96 @@ def _zoh_io(cfg: ESOConfig) -> SS:
     big[:k, k:] = Bc * cfg.ts_s
     e = expm(big)
     return e[:k, :k], e[:k, k:], np.eye(k), np.zeros((k, 2))
+
+
+def _chi_integer_part(cfg: ESOConfig) -> int:
+    """Integer part k of ``s^chi = s^k s^(chi - k)`` as the observer splits it (``floor(chi)``)."""
+    chi = cfg.chi
+    return math.floor(chi) if chi != math.floor(chi) else int(chi)
+
+
+@dataclass(frozen=True)
+class ESOOperator:
+    """One discrete ``s^r`` of an FO/IFO-ESO (:func:`eso_operators`).
+
+    Parameters
+    ----------
+    name : str
+        ``I_gamma``, ``D_gamma`` or ``D_chi``.
+    r : float
+        Order of the ``s^r`` it approximates.
+    cfg : ESOConfig
+        The observer.
+    parts : tuple of (float, bool)
+        Its factors ``(r_i, integer)`` in series order.
+    """
+
+    name: str
+    r: float
+    cfg: ESOConfig
+    parts: tuple[tuple[float, bool], ...]
+
+    def filters(self) -> tuple[FractionalFilter, ...]:
+        """The factors as fresh ``FractionalFilter`` objects (the transfer functions the observer realizes).
+
+        Returns
+        -------
+        tuple of FractionalFilter
+        """
+        c = self.cfg
+        rule = tuple((k, v) for k, v in c.fractional_options if k == "integer_rule")
+        return tuple(discretize(r, c.ts_s, "irid", 7, **dict(rule)) if integer else
+                     discretize(r, c.ts_s, c.method, None if c.method == "gl" else c.order, **c.options)
+                     for r, integer in self.parts)
+
+    def freqresp(self, w_rad_s: np.ndarray) -> np.ndarray:
+        """``H(exp(j w ts))``, the product of the factors' responses (inf on a pole at z = 1).
+
+        Parameters
+        ----------
+        w_rad_s : ndarray
+            Frequencies (rad/s).
+
+        Returns
+        -------
+        ndarray, complex
+        """
+        h = np.ones(np.shape(w_rad_s), dtype=complex)
+        for f in self.filters():
+            h = h * f.freqresp(w_rad_s)
+        return h
+
+    def ss(self) -> SS:
+        """The state-space block the observer uses (:func:`add_eso`; ``D_chi`` as one series block).
+
+        Returns
+        -------
+        SS
+        """
+        return _parts_ss(self.cfg, self.parts)
+
+
+def eso_operators(cfg: ESOConfig) -> tuple[ESOOperator, ...]:
+    """The discrete ``s^r`` operators of the observer, as :func:`add_eso` builds them.
+
+    FO-ESO (``eq_56``): ``I_gamma`` (``1/s^gamma`` of every row); IFO-ESO (``eq_10``, ``eq:ABC``):
+    also ``D_gamma`` (``s^gamma``) and ``D_chi`` (``s^chi``, ``chi = m - (n - 1) gamma``); IO-ESO:
+    none (integer operators only).
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+        The observer.
+
+    Returns
+    -------
+    tuple of ESOOperator
+    """
+    if cfg.kind == "io":
+        return ()
+    orders = {"I_gamma": -cfg.rho, "D_gamma": cfg.rho, "D_chi": cfg.chi}
+    names = ("I_gamma", "D_gamma", "D_chi") if cfg.kind == "ifo" else ("I_gamma",)
+    return tuple(ESOOperator(n, float(orders[n]), cfg, _parts(cfg, n)) for n in names)
 
 
 def add_eso(net: LinearNetwork, cfg: ESOConfig, u: str = "u", y: str = "y") -> dict[str, Any]:
@@ -150,7 +263,7 @@ def add_eso(net: LinearNetwork, cfg: ESOConfig, u: str = "u", y: str = "y") -> d
     if cfg.kind == "ifo":
         chi = cfg.chi
         net.add("s_gamma", _differentiator(cfg), [{z[n - 1]: 1.0}], ["q_gamma"])
-        k = math.floor(chi) if chi != math.floor(chi) else int(chi)
+        k = _chi_integer_part(cfg)
         if chi == k:
             net.add("s_chi", integer_ss(cfg, k), [{z[n - 1]: 1.0}], ["q_chi"])
         else:

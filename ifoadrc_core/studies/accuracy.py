@@ -5,16 +5,26 @@ For every method/order and r it reports the largest |magnitude error| (dB) and |
 grid with ``points_per_decade`` points per decade (default 200, both band edges included), and
 checks the targets: IRID N = 7 within 1 dB / 5 deg over 50-2000 rad/s, Oustaloup N = 7 within
 0.5 dB / 3 deg over 1-1000 rad/s (worst case over the r values of the table).
+
+With ``--algorithm``/``--preset``/a discretization option it reports instead, per configuration
+of the Section VI speed loop, each observer operator's error at the loop's crossover
+(``analysis.loop_operator_accuracy``, ``_loop_accuracy``); ``--json`` prints either as JSON.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from ifoadrc_core.fractional import FractionalFilter, default_oustaloup_band, discretize
-from ifoadrc_core.validation import OptionParser, path_option
+from ifoadrc_core.analysis import log_grid, operator_error
+from ifoadrc_core.fractional import METHODS, ORDER_RANGE, FractionalFilter, default_oustaloup_band, discretize
+from ifoadrc_core.observers import REALIZATIONS
+from ifoadrc_core.presets import OBSERVER_PRESETS
+from ifoadrc_core.validation import ALGORITHMS, OptionParser, number_option, path_option
+
+from ._loop_accuracy import loop_reports, observer_options, render_loop
 
 __all__ = ["Target", "TARGETS", "R_VALUES", "BANDS", "VARIANTS", "band_errors", "accuracy_table",
            "target_results", "render", "main"]
@@ -86,10 +96,9 @@ def band_errors(f: FractionalFilter, lo_rad_s: float, hi_rad_s: float,
     phase_deg : float
         Largest ``|angle(H / (jw)^r)|``, deg.
     """
-    n = max(2, int(math.ceil(points_per_decade * math.log10(hi_rad_s / lo_rad_s))) + 1)
-    w = np.logspace(math.log10(lo_rad_s), math.log10(hi_rad_s), n)
-    e = f.freqresp(w) / (1j * w) ** f.r
-    return float(np.max(np.abs(20.0 * np.log10(np.abs(e))))), float(np.max(np.abs(np.degrees(np.angle(e)))))
+    w = log_grid(lo_rad_s, hi_rad_s, points_per_decade)
+    mag, ph = operator_error(f.freqresp(w), w, f.r)
+    return float(np.max(np.abs(mag))), float(np.max(np.abs(ph)))
 
 
 def accuracy_table(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> list[dict]:
@@ -182,19 +191,68 @@ def render(ts_s: float = 1.0 / FS_HZ, points_per_decade: int = 200) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Options that select the per-configuration report.
+_LOOP_OPTIONS = ("algorithm", "gain_scale", "preset", "method", "order", "realization", "window", "band")
+
+
+def _table_json(ts_s: float, points_per_decade: int) -> dict:
+    return {"fs_hz": 1.0 / ts_s, "bands_rad_s": [list(b) for b in BANDS],
+            "rows": [{"label": r["label"], "r": r["r"], "errors": [list(e) for e in r["errors"]]}
+                     for r in accuracy_table(ts_s, points_per_decade)],
+            "targets": [{"target": res["target"].label, "mag_db": res["mag_db"], "phase_deg": res["phase_deg"],
+                         "met": res["met"]} for res in target_results(ts_s, points_per_decade)]}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``ifoadrc accuracy [--out FILE] [--fs-hz HZ] [--points-per-decade N]``; returns the exit code."""
+    """``ifoadrc accuracy [--out FILE] [--fs-hz HZ] [--points-per-decade N] [--json]`` and the
+    per-configuration report (``--algorithm``, ``--preset``, ...; see ``--help``); returns the exit code."""
     parser = OptionParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", metavar="FILE", type=path_option("--out", "file"), help="also write the Markdown to FILE")
-    parser.add_argument("--fs-hz", type=float, default=FS_HZ, help="sampling frequency (default 8000)")
+    parser.add_argument("--out", metavar="FILE", type=path_option("--out", "file"), help="also write the output to FILE")
+    parser.add_argument("--fs-hz", type=float, default=FS_HZ,
+                        help="sampling frequency (default 8000; with a configuration: the speed-loop rate)")
     parser.add_argument("--points-per-decade", type=int, default=200,
                         help="log-grid density of the error search (default 200)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of Markdown")
+    loop = parser.add_argument_group(
+        "per-configuration report (any of these options selects it): the observer's s^r at the Section VI "
+        "speed loop's crossover")
+    loop.add_argument("--algorithm", nargs="+", choices=ALGORITHMS, metavar="ALG",
+                      help="io | fo | ifo, one or more (default: fo ifo)")
+    loop.add_argument("--gain-scale", nargs="+", metavar="K",
+                      type=number_option("--gain-scale", "a number in 0.01..100", lambda v: 0.01 <= v <= 100.0),
+                      help="gain scale K of Section VI, one or more (default 1)")
+    loop.add_argument("--preset", choices=tuple(OBSERVER_PRESETS),
+                      help="observer discretization preset (presets.OBSERVER_PRESETS); the options below win")
+    loop.add_argument("--method", choices=METHODS, help="discretization of s^r")
+    loop.add_argument("--order", metavar="N", type=number_option(
+        "--order", f"an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}",
+        lambda v: ORDER_RANGE[0] <= v <= ORDER_RANGE[1], integer=True), help="order of the s^r discretization")
+    loop.add_argument("--realization", choices=REALIZATIONS, help="realization of 1/s^gamma")
+    loop.add_argument("--window", metavar="SAMPLES", type=number_option(
+        "--window", "an integer >= 2 (IRID window, samples)", lambda v: v >= 2, integer=True),
+                      help="IRID window (method irid)")
+    loop.add_argument("--band", nargs=2, metavar=("LO", "HI"), type=number_option(
+        "--band", "a number > 0 rad/s", lambda v: v > 0), help="Oustaloup band, rad/s (method oustaloup)")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.fs_hz) and args.fs_hz > 0):
         parser.error(f"--fs-hz={args.fs_hz!r} is out of range: the sampling frequency must be > 0 Hz")
     if not 2 <= args.points_per_decade <= 100_000:
         parser.error(f"--points-per-decade={args.points_per_decade} is out of range: an integer in 2..100000")
-    text = render(1.0 / args.fs_hz, args.points_per_decade)
+    ts = 1.0 / args.fs_hz
+    if any(getattr(args, k) is not None for k in _LOOP_OPTIONS):
+        try:
+            observer = observer_options(args.preset, method=args.method, order=args.order,
+                                        realization=args.realization, window=args.window,
+                                        band_rad_s=None if args.band is None else tuple(args.band))
+            reports = loop_reports(tuple(args.algorithm or ("fo", "ifo")), tuple(args.gain_scale or (1.0,)),
+                                   observer, args.fs_hz, args.points_per_decade)
+        except ValueError as exc:
+            parser.error(str(exc))
+        text = (json.dumps([{"algorithm": r["algorithm"], "gain_scale": r["gain_scale"], **r["result"].as_dict()}
+                            for r in reports], indent=2) + "\n") if args.json else render_loop(reports, args.fs_hz)
+    else:
+        text = json.dumps(_table_json(ts, args.points_per_decade), indent=2) + "\n" if args.json else render(
+            ts, args.points_per_decade)
     print(text, end="")
     if args.out:
         with open(args.out, "w", encoding="utf-8") as fh:
