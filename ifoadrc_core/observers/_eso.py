@@ -184,8 +184,9 @@ class ESOOperator:
         ndarray, complex
         """
         h = np.ones(np.shape(w_rad_s), dtype=complex)
-        for f in self.filters():
-            h = h * f.freqresp(w_rad_s)
+        with np.errstate(invalid="ignore"):  # inf (pole at z = 1) times a real factor: inf + nan j, |h| = inf
+            for f in self.filters():
+                h = h * f.freqresp(w_rad_s)
         return h
 
     def ss(self) -> SS:
