@@ -9,7 +9,8 @@ retransmits when an answer is late) is answered again from a cache without stepp
 
 Topics (see ``ifoadrc_ros.topics``): subscribes ``measurement`` (JointState, raw) and
 ``speed_ref`` (Float64, r/min: from its arrival on it replaces the reference profile);
-publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz).
+publishes ``command``, ``estimates`` (every speed-loop sample) and ``/diagnostics`` (1 Hz: status
+``servo`` and ``operator accuracy``).
 
 On the first measurements the stamp differences are compared with ``1/rate_hz``: a plant
 running at another rate stops a lockstep controller (ERROR naming both periods, exit 1) and
@@ -18,7 +19,10 @@ turns a realtime controller's ``/diagnostics`` status to WARN (``timing`` parame
 Parameters: ``ifoadrc_ros.controller_params.CONTROLLER_SPECS``. One set-parameters callback
 validates the whole set (ranges, choices, the core configuration's own rules and the exact
 discrete-time stability check); an accepted set is handed to ``SpeedServo.schedule`` and takes
-effect at the start of the next step (the log line names that tick).
+effect at the start of the next step (the log line names that tick). On start and after every
+accepted set that changes the controller, the fractional operators of the ESO are checked at the
+nominal loop's crossover (``_operator_check``): an error above 1 dB / 5 deg is accepted but logged
+as one WARN and shown on ``/diagnostics``.
 """
 from __future__ import annotations
 
@@ -39,6 +43,7 @@ from ._node_parameters import declare_checked
 from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
+from ._operator_check import operator_check
 from .controller_params import (CONTROLLER_SPECS, check_speed, controller_config, reference_profile, servo_changes,
                                 speed_loop, stability_reason)
 
@@ -109,6 +114,7 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f"{self.host.label}: speed loop {1.0 / (self._ts * self._div):g} Hz, current loop "
                                f"{1.0 / self._ts:g} Hz; waiting for measurements")
+        self._report_accuracy()
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):
@@ -142,11 +148,28 @@ class ControllerNode(Node):
         changes = servo_changes(self._config, cfg)
         if changes:
             self.host.schedule(changes)
+        controller_changed = speed_loop(cfg) != speed_loop(self._config)
         self._config, self._values, self._ref = cfg, cand, extra["ref"]
+        if controller_changed:
+            self._report_accuracy()
         self.host.label = getattr(cfg, "label", self.host.label)
         self._est_every = int(cand["estimates_every"])
         self._param_seq += 1
         self._applied.append(", ".join(f"{n}={cand[n]!r}" for n in extra["names"]))
+
+    def _report_accuracy(self) -> None:
+        """The operator-accuracy check of the configuration (``_operator_check``): one WARN when an
+        operator's error at the loop's crossover exceeds the tolerance, and the diagnostic status."""
+        self._accuracy = operator_check(self._values, self._config)
+        if self._accuracy.warning:
+            self.get_logger().warning(self._accuracy.warning)
+        self._publish_accuracy()
+
+    def _publish_accuracy(self) -> None:
+        a = self._accuracy
+        self._diag_pub.publish(diagnostics_message(self, "operator accuracy", a.values(), warn=a.warning,
+                                                   message="every fractional operator within the tolerance at "
+                                                           "the loop's crossover"))
 
     # ------------------------------------------------------------------ loop
     def _on_speed_ref(self, msg) -> None:
@@ -271,6 +294,7 @@ class ControllerNode(Node):
             "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
             "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}"},
             warn=self._period_warn, message=self.host.label))
+        self._publish_accuracy()
 
 
 SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current loop (or, with plant:=lti, the "

@@ -22,7 +22,7 @@ from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
 from .parameters import Spec
 
-__all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
+__all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "nominal_plant", "stability_reason",
            "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 _M = MOTOR_60ST_M00630C
@@ -201,6 +201,29 @@ def controller_config(v: Mapping[str, Any]):
     return lti_adrc_config(v) if v["plant"] == "lti" else servo_config(v)
 
 
+def nominal_plant(v: Mapping[str, Any], cfg) -> tuple[float, tuple[float, float], Any, str, str]:
+    """The nominal plant the speed-loop ADRC is checked against, and what to call it.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+    cfg : ServoConfig or ADRCConfig
+        The configuration of :func:`controller_config`.
+
+    Returns
+    -------
+    tuple
+        ``(b, (a_0, a_1), adrc, label, what)``: ``G(s) = b/(s^2 + a_1 s + a_0)`` (`eq_45` for the
+        PMSM speed loop, ``lti.*`` for plant=lti), the ``ADRCConfig``, its label and the plant's name.
+    """
+    if isinstance(cfg, ServoConfig):
+        num, den = speed_loop_plant(nominal_motor(v), _scaling(v), cfg.iq_unit)
+        return float(num[0]), (float(den[2]), float(den[1])), cfg.speed_loop, cfg.label, "speed-loop plant"
+    a0, a1 = (float(x) for x in v["lti.a"])
+    return float(v["lti.b"]), (a0, a1), cfg, f"{cfg.kind}-adrc K={float(v['gain_scale']):g}", "LTI plant"
+
+
 def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
     """The exact discrete-time stability check of a configuration.
 
@@ -220,13 +243,7 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
         Why the loop is unstable (spectral radius >= 1); None when it is stable.
     """
 
-    if isinstance(cfg, ServoConfig):
-        num, den = speed_loop_plant(nominal_motor(v), _scaling(v), cfg.iq_unit)
-        b, a1, a0 = num[0], den[1], den[2]
-        adrc, label, what = cfg.speed_loop, cfg.label, "speed-loop plant"
-    else:
-        b, (a0, a1) = float(v["lti.b"]), (float(x) for x in v["lti.a"])
-        adrc, label, what = cfg, f"{cfg.kind}-adrc K={float(v['gain_scale']):g}", "LTI plant"
+    b, (a0, a1), adrc, label, what = nominal_plant(v, cfg)
     ts = adrc.ts_s
     res = discrete_loop_stability(ADRCController(adrc).linear_realization(), plant_ss_zoh(b, (a0, a1), ts))
     if res.stable:
