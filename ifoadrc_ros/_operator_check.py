@@ -78,10 +78,10 @@ def _check(adrc: ADRCConfig, b: float, a: tuple[float, float], label: str) -> Op
         return OperatorCheck(label, res, "")
     errs = "; ".join(f"{op.label} {op.mag_error_db:+.2f} dB / {op.phase_error_deg:+.2f} deg" for op in bad)
     return OperatorCheck(label, res, (
-        f"operator accuracy: {label} with s^r by {res.discretization}: at the nominal loop's crossover omega_c = "
-        f"{res.omega_c_rad_s:.2f} rad/s {errs} against (j w)^r (tolerance {CROSSOVER_TOLERANCE_DB:g} dB / "
-        f"{CROSSOVER_TOLERANCE_DEG:g} deg): the loop does not realize the designed controller "
-        f"(`ifoadrc accuracy` reports it; accepted)"))
+        f"operator accuracy: {label} with s^r by {res.discretization}: error against (j w)^r at the nominal "
+        f"loop's crossover omega_c = {res.omega_c_rad_s:.2f} rad/s: {errs} (tolerance {CROSSOVER_TOLERANCE_DB:g} dB "
+        f"/ {CROSSOVER_TOLERANCE_DEG:g} deg); accepted, but the loop does not realize the designed controller "
+        f"(see `ifoadrc accuracy`)"))
 
 
 def operator_check(v: Mapping[str, Any], cfg: Any) -> OperatorCheck:

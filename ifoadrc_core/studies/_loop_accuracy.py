@@ -15,10 +15,7 @@ from .. import analysis as A
 from ..plants import MOTOR_60ST_M00630C, speed_loop_plant
 from ..presets import OBSERVER_PRESETS, PAPER_SCALING, section6_adrc_config
 
-__all__ = ["section6_nominal_plant", "observer_options", "loop_reports", "render_loop", "ZERO_DC_RELATIVE"]
-
-#: A DC gain below this fraction of |H(j omega_c)| is the rounding of an exact zero at z = 1.
-ZERO_DC_RELATIVE = 1e-9
+__all__ = ["section6_nominal_plant", "observer_options", "loop_reports", "render_loop"]
 
 
 def section6_nominal_plant() -> tuple[float, tuple[float, float]]:
@@ -107,15 +104,10 @@ def loop_reports(algorithms: tuple[str, ...], gain_scales: tuple[float, ...], ob
     return out
 
 
-def _dc(op: A.OperatorAccuracy, wc: float) -> str:
-    ideal = "inf" if op.r < 0 else "0"
-    if math.isinf(op.dc_gain):
-        got = "inf (pole z=1)"
-    elif op.dc_gain <= ZERO_DC_RELATIVE * abs(wc ** op.r) * 10.0 ** (op.mag_error_db / 20.0):
-        got = "0 (zero z=1)"
-    else:
-        got = f"{op.dc_gain:.4g}"
-    return f"{got} (ideal {ideal})"
+def _dc(op: A.OperatorAccuracy) -> str:
+    """DC gain and its ideal; inf and 0 are exact (the integer parts' pole/zero at z = 1)."""
+    got = {math.inf: "inf (pole z=1)", 0.0: "0 (zero z=1)"}.get(op.dc_gain, f"{op.dc_gain:.4g}")
+    return f"{got} (ideal {'inf' if op.r < 0 else '0'})"
 
 
 def render_loop(reports: list[dict[str, Any]], fs_hz: float = 8000.0) -> str:
@@ -154,6 +146,6 @@ def render_loop(reports: list[dict[str, Any]], fs_hz: float = 8000.0) -> str:
             lines.append(
                 f"{head} | {op.label} | {op.mag_error_db:+.3f} / {op.phase_error_deg:+.2f} | "
                 f"{op.worst_mag_error_db:.2f} ({op.worst_mag_omega_rad_s:.4g}) / {op.worst_phase_error_deg:.1f} "
-                f"({op.worst_phase_omega_rad_s:.4g}) | {_dc(op, res.omega_c_rad_s)} | "
+                f"({op.worst_phase_omega_rad_s:.4g}) | {_dc(op)} | "
                 f"{'EXCEEDS' if op.exceeds() else 'ok'} |")
     return "\n".join(lines) + "\n"
