@@ -59,6 +59,8 @@ def observer_options(preset: str | None = None, *, method: str | None = None, or
     for key, value in (("method", method), ("order", order), ("realization", realization)):
         if value is not None:
             kw[key] = value
+    if order is not None and kw.get("method") == "gl":
+        raise ValueError(f"order={order!r} is not allowed: method 'gl' has no IIR order (its memory is 1000 samples)")
     opts = dict(kw.get("fractional_options", ()))
     for key, value, needs in (("window", window, "irid"), ("band", band_rad_s, "oustaloup")):
         if value is None:

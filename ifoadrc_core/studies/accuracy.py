@@ -207,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     """``ifoadrc accuracy [--out FILE] [--fs-hz HZ] [--points-per-decade N] [--json]`` and the
     per-configuration report (``--algorithm``, ``--preset``, ...; see ``--help``); returns the exit code."""
     parser = OptionParser(prog="ifoadrc accuracy", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", metavar="FILE", type=path_option("--out", "file"), help="also write the output to FILE")
+    parser.add_argument("--out", metavar="FILE", type=path_option("--out", "file"),
+                        help="also write the output to FILE")
     parser.add_argument("--fs-hz", type=float, default=FS_HZ,
                         help="sampling frequency (default 8000; with a configuration: the speed-loop rate)")
     parser.add_argument("--points-per-decade", type=int, default=200,

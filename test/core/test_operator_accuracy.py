@@ -148,6 +148,7 @@ def test_cli_reports_a_configuration(tmp_path):
     (["--preset", "accurate", "--window", "400"], "window", "400"),
     (["--method", "irid", "--band", "1", "100"], "band", "(1.0, 100.0)"),
     (["--method", "oustaloup", "--band", "100", "1"], "band", "(100.0, 1.0)"),
+    (["--method", "gl", "--order", "5"], "order", "5"),
 ])
 def test_cli_bad_configuration_is_one_line(args, option, value, tmp_path):
     assert_refused(run_cli(["accuracy", *args], tmp_path), option, value)
