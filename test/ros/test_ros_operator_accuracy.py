@@ -59,7 +59,7 @@ def test_irid5_warns_on_diagnostics_and_oustaloup7_does_not(ros_env):
             ok = _accuracy_status(node, listener, statuses, DiagnosticStatus.OK)
             kv = {v.key: v.value for v in ok.values}
             assert abs(float(kv["I_gamma.mag_error_db"])) < 0.2 and "oustaloup N=7" in kv["discretization"]
-            assert node._accuracy.warning == ""
+            assert ok.message.startswith("every fractional operator within the tolerance")
         finally:
             listener.destroy_node()
             node.destroy_node()
