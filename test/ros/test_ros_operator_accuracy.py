@@ -49,7 +49,8 @@ def test_irid5_warns_on_diagnostics_and_oustaloup7_does_not(ros_env):
             warn = _accuracy_status(node, listener, statuses, DiagnosticStatus.WARN)
             kv = {v.key: v.value for v in warn.values}
             assert float(kv["omega_c_rad_s"]) == pytest.approx(41.84, abs=0.01)  # IFO, K = 1
-            assert float(kv["I_gamma.mag_error_db"]) > 1.0  # IRID-5 at omega_c: +1.33 dB
+            # IRID-5 at omega_c: +1.33 dB / +2.7 deg (faithful), -0.90 dB / -5.8 deg (integral realization)
+            assert abs(float(kv["I_gamma.mag_error_db"])) > 1.0 or abs(float(kv["I_gamma.phase_error_deg"])) > 5.0
             assert "I_gamma = s^-0.75" in warn.message and "omega_c = 41.84 rad/s" in warn.message
             assert "irid N=5" in warn.message and "tolerance 1 dB / 5 deg" in warn.message
             statuses.clear()
