@@ -163,13 +163,13 @@ class ControllerNode(Node):
         self._accuracy = operator_check(self._values, self._config)
         if self._accuracy.warning:
             self.get_logger().warning(self._accuracy.warning)
-        self._publish_accuracy()
+        self._diag_pub.publish(self._accuracy_diagnostics())
 
-    def _publish_accuracy(self) -> None:
+    def _accuracy_diagnostics(self):
+        """The ``operator accuracy`` status (a DiagnosticArray with it alone)."""
         a = self._accuracy
-        self._diag_pub.publish(diagnostics_message(self, "operator accuracy", a.values(), warn=a.warning,
-                                                   message="every fractional operator within the tolerance at "
-                                                           "the loop's crossover"))
+        return diagnostics_message(self, "operator accuracy", a.values(), warn=a.warning,
+                                   message="every fractional operator within the tolerance at the loop's crossover")
 
     # ------------------------------------------------------------------ loop
     def _on_speed_ref(self, msg) -> None:
@@ -289,12 +289,13 @@ class ControllerNode(Node):
         def pct(xs, q):
             return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else 0.0
 
-        self._diag_pub.publish(diagnostics_message(self, "servo", {
+        msg = diagnostics_message(self, "servo", {
             "steps": self._steps, "tick": self.host.tick, "param_seq": self._param_seq,
             "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
             "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}"},
-            warn=self._period_warn, message=self.host.label))
-        self._publish_accuracy()
+            warn=self._period_warn, message=self.host.label)
+        msg.status.extend(self._accuracy_diagnostics().status)
+        self._diag_pub.publish(msg)
 
 
 SUMMARY = ("Speed servo of the PMSM: IO/FO/IFO-ADRC speed loop and dq PI current loop (or, with plant:=lti, the "
