@@ -26,6 +26,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..controllers import ADRCConfig
+from ..fractional import DEFAULT_MEMORY
 from ..observers import ESOConfig, eso_operators
 from ..plants import LTIPlantParams
 from ._design import loop_margins
@@ -243,7 +244,7 @@ def crossover_rad_s(loop: ADRCLoop) -> float:
 def _discretization(eso: ESOConfig) -> str:
     if eso.kind == "io":
         return "none"
-    what = f"memory={eso.options.get('memory', 1000)}" if eso.method == "gl" else f"N={eso.order}"
+    what = f"memory={eso.options.get('memory', DEFAULT_MEMORY)}" if eso.method == "gl" else f"N={eso.order}"
     opts = ", ".join(f"{k}={v!r}" for k, v in eso.fractional_options if k != "memory")
     return f"{eso.method} {what}" + (f" ({opts})" if opts else "") + f", {eso.realization}"
 

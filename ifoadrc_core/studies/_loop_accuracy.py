@@ -12,6 +12,7 @@ import math
 from typing import Any
 
 from .. import analysis as A
+from ..fractional import DEFAULT_MEMORY
 from ..plants import MOTOR_60ST_M00630C, speed_loop_plant
 from ..presets import OBSERVER_PRESETS, PAPER_SCALING, section6_adrc_config
 
@@ -60,7 +61,8 @@ def observer_options(preset: str | None = None, *, method: str | None = None, or
         if value is not None:
             kw[key] = value
     if order is not None and kw.get("method") == "gl":
-        raise ValueError(f"order={order!r} is not allowed: method 'gl' has no IIR order (its memory is 1000 samples)")
+        raise ValueError(f"order={order!r} is not allowed: method 'gl' has no IIR order (its memory is "
+                         f"{DEFAULT_MEMORY} samples)")
     opts = dict(kw.get("fractional_options", ()))
     for key, value, needs in (("window", window, "irid"), ("band", band_rad_s, "oustaloup")):
         if value is None:
