@@ -13,6 +13,8 @@ STUDIES: dict[str, tuple[str, str]] = {
     "section5": ("ifoadrc_core.studies.section5",
                  "Section V: IO/FO/IFO-ADRC on b/(s(s+a_o)): margins, fair PD, table_1, figures"),
     "section6": ("ifoadrc_core.studies.section6", "Section VI: PMSM speed servo, table_2, plant fit, load, robustness"),
+    "convergence": ("ifoadrc_core.studies.convergence",
+                    "Sections V-VI: distance of every s^r discretization (IRID, Oustaloup; N = 3..12) from the continuous design"),
     "observers": ("ifoadrc_core.studies.observers_study", "ESO/ADRC: integral action, Y/U0, b/b0 limits, th_IFO-ESO, bumpless switch, |u/y|"),
 }
 
