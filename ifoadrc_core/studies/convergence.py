@@ -483,12 +483,17 @@ TRUTH_COLUMNS = (Column("section", "Section", ""), Column("algorithm", "Algorith
                  Column("gain_scale", "K", ".1f"), Column("overshoot_pct", "Overshoot (%)", ".2f"),
                  Column("settling_time_s", "Settling 2% (s)", ".4f"), Column("rise_time_s", "Rise (s)", ".4f"),
                  Column("peak", "Peak", ".4f"), Column("steady_state_error", "SS error", ".3g"))
-#: Pivot tables: file stem -> (distance column, cell format, title).
-PIVOTS = {"overshoot_by_order": ("d_overshoot_pp", "+.2f", "overshoot distance at K = 1 (pp)"),
-          "max_overshoot_by_order": ("max_abs_d_overshoot_pp", ".2f", "largest |overshoot distance| over K (pp)"),
-          "settling_by_order": ("d_settling_s", "+.3f", "2 % settling-time distance at K = 1 (s; never: does not settle)"),
-          "sse_by_order": ("d_sse", "+.4f", "steady_state_error distance at K = 1"),
-          "fluctuation_by_order": ("d_fluctuation", "+.3f", "overshoot-fluctuation distance")}
+#: Tolerance of the steady_state_error distance (issue 12 item 4), for the "sse within" column.
+SSE_TOLERANCE = 0.003
+#: Pivot tables: file stem -> (distance column, cell format, title, criterion of the last column:
+#: None, "overshoot" (max_K |d overshoot| <= floor + 0.5 pp) or "sse" (max_K |d sse| <= 0.003)).
+PIVOTS = {"overshoot_by_order": ("d_overshoot_pp", "+.2f", "overshoot distance at K = 1 (pp)", "overshoot"),
+          "max_overshoot_by_order": ("max_abs_d_overshoot_pp", ".2f", "largest |overshoot distance| over K (pp)",
+                                     "overshoot"),
+          "settling_by_order": ("d_settling_s", "+.3f", "2 % settling-time distance at K = 1 (s; never: does not settle)",
+                                None),
+          "sse_by_order": ("d_sse", "+.4f", "steady_state_error distance at K = 1", "sse"),
+          "fluctuation_by_order": ("d_fluctuation", "+.3f", "overshoot-fluctuation distance", None)}
 
 
 def _cell(r: dict[str, Any] | None, col: str, fmt: str) -> str:
@@ -502,21 +507,27 @@ def _cell(r: dict[str, Any] | None, col: str, fmt: str) -> str:
     return format(v, fmt)
 
 
-def pivot_rows(dist: list[dict[str, Any]], floors: dict[str, float], col: str, fmt: str
-               ) -> tuple[list[dict[str, Any]], tuple[Column, ...]]:
-    """Rows (section, family, realization, algorithm) x columns N of one distance column, with the
-    "converged from N" column (max_K |overshoot distance| <= floor + 0.5 pp)."""
+def pivot_rows(dist: list[dict[str, Any]], floors: dict[str, float], col: str, fmt: str,
+               criterion: str | None = None) -> tuple[list[dict[str, Any]], tuple[Column, ...]]:
+    """Rows (section, family, realization, algorithm) x columns N of one distance column, with
+    the "from N" column of ``criterion`` (``"overshoot"``: max_K |overshoot distance| <= floor +
+    0.5 pp; ``"sse"``: max_K |d steady_state_error| <= 0.003; None: no such column)."""
     orders = sorted({r["order"] for r in dist})
     out = []
     for (sec, fam, real, alg), g in _group(dist, ("section", "family", "realization", "algorithm")).items():
         by_n = {r["order"]: r for r in g}
-        n = converged_from(g, floors[sec] + FLOOR_MARGIN_PP)
-        out.append({"section": sec, "family": fam, "realization": real, "algorithm": alg,
-                    **{f"N={k}": _cell(by_n.get(k), col, fmt) for k in orders},
-                    "converged_from": "-" if n is None else str(n)})
+        row = {"section": sec, "family": fam, "realization": real, "algorithm": alg,
+               **{f"N={k}": _cell(by_n.get(k), col, fmt) for k in orders}}
+        if criterion is not None:
+            n = (converged_from(g, floors[sec] + FLOOR_MARGIN_PP) if criterion == "overshoot"
+                 else converged_from(g, SSE_TOLERANCE, "max_abs_d_sse"))
+            row["from"] = "never" if n is None else str(n)
+        out.append(row)
+    last = {"overshoot": (Column("from", "within floor + 0.5 pp from N", ""),),
+            "sse": (Column("from", f"within {SSE_TOLERANCE:g} from N", ""),), None: ()}[criterion]
     cols = (Column("section", "Section", ""), Column("family", "Discretization", ""),
             Column("realization", "Realization", ""), Column("algorithm", "Algorithm", ""),
-            *(Column(f"N={k}", f"N={k}", "") for k in orders), Column("converged_from", "within floor+0.5 from N", ""))
+            *(Column(f"N={k}", f"N={k}", "") for k in orders), *last)
     return out, cols
 
 
@@ -563,13 +574,18 @@ def summary_markdown(res: dict[str, Any], pivots_md: dict[str, str], floor_md: s
              "record. Floor = IO-ADRC's distance (no fractional operator). 'within floor+0.5 from N': every order >= N "
              "of the grid is stable with max over K of |overshoot distance| <= floor + 0.5 pp.", "",
              "## Continuous truth", "", truth_md, "## Floor (IO-ADRC)", "", floor_md]
-    for stem, (_, _, title) in PIVOTS.items():
+    for stem, (_, _, title, _) in PIVOTS.items():
         lines += [f"## {title[0].upper()}{title[1:]}", "", pivots_md[stem]]
-    lines += ["## Converged (max over K of |overshoot distance| <= floor + 0.5 pp from N on)", ""]
+    lines += ["## Converged from N on (overshoot: max over K of |distance| <= floor + 0.5 pp; "
+              f"steady_state_error: max over K of |distance| <= {SSE_TOLERANCE:g})", ""]
+
+    def from_n(n: int | None) -> str:
+        return "never in the grid" if n is None else f"N >= {n}"
+
     for c in conv:
-        lines.append(f"- Section {c['section']}, {c['family']}, {c['realization']}, {c['algorithm']}: "
-                     + ("never in the grid" if c["from_order"] is None else f"N >= {c['from_order']}")
-                     + f" (bound {c['bound_pp']:.2f} pp)")
+        lines.append(f"- Section {c['section']}, {c['family']}, {c['realization']}, {c['algorithm']}: overshoot "
+                     f"{from_n(c['from_order'])} (bound {c['bound_pp']:.2f} pp), steady_state_error "
+                     f"{from_n(c['sse_from_order'])}")
     return "\n".join(lines) + "\n"
 
 
@@ -606,7 +622,8 @@ def run(cfg: ConvergenceConfig, outdir: Path | None, processes: int = 1, figures
     for (sec, fam, real, alg), g in _group(dist, ("section", "family", "realization", "algorithm")).items():
         bound = floors[sec] + FLOOR_MARGIN_PP
         conv.append({"section": sec, "family": fam, "realization": real, "algorithm": alg, "bound_pp": bound,
-                     "from_order": converged_from(g, bound)})
+                     "from_order": converged_from(g, bound),
+                     "sse_from_order": converged_from(g, SSE_TOLERANCE, "max_abs_d_sse")})
     truths = sorted(truth_rows(rows).values(), key=lambda r: (r["section"], r["algorithm"], r["gain_scale"]))
     res: dict[str, Any] = {"config": {**json_ready(asdict(cfg)), "quick": quick, "processes": processes,
                                       "floor_margin_pp": FLOOR_MARGIN_PP, "section6": SECTION6},
@@ -616,8 +633,8 @@ def run(cfg: ConvergenceConfig, outdir: Path | None, processes: int = 1, figures
     if outdir is not None:
         outdir.mkdir(parents=True, exist_ok=True)
         pivots_md = {}
-        for stem, (col, fmt, _) in PIVOTS.items():
-            prow, pcols = pivot_rows(dist, floors, col, fmt)
+        for stem, (col, fmt, _, criterion) in PIVOTS.items():
+            prow, pcols = pivot_rows(dist, floors, col, fmt, criterion)
             pivots_md[stem] = _write(outdir, stem, prow, pcols)
         _write(outdir, "distances", dist, DIST_COLUMNS)
         floor_md = _write(outdir, "floor", floors_rows, FLOOR_COLUMNS)
