@@ -23,6 +23,8 @@ so the composed loop is neither cheap to simulate nor to check for stability.
 * Section VI: the PMSM servo (dq PI current loop 16 kHz, ADRC 8 kHz, current limit), 0 -> 1000
   r/min, 0.6 s record, metrics on n_f per unit of the step as ``study section6`` computes them;
   truth ``_continuous.section6_loop`` (``eq_45``, ideal current loop), K in {0.6, 1, 1.4}.
+* VI-ideal: the same servo with imposed currents (``ideal_current_loop``), Oustaloup
+  [1e-2, 1e4] integral only, against the same truth: what the PI current loop costs.
 
 Distances (discrete - truth, same record, ``metrics.step_metrics``): overshoot (pp) at K = 1 and
 the largest |distance| over K; 2 % settling time at K = 1 (only when both settle; a run that
@@ -42,7 +44,7 @@ import math
 import multiprocessing as mp
 import sys
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -64,7 +66,8 @@ __all__ = ["Discretization", "ConvergenceConfig", "Case", "DISCRETIZATIONS", "QU
            "truth_rows", "distance_rows", "floor_rows", "converged_from", "run_cases", "run", "main"]
 
 _progress = progress_printer("convergence")
-SECTIONS = ("V", "VI")
+#: "VI-ideal": the Section VI servo with imposed currents (no PI current loop), against the same truth.
+SECTIONS = ("V", "VI", "VI-ideal")
 #: |distance| allowed above the IO floor for "converged" (pp of overshoot).
 FLOOR_MARGIN_PP = 0.5
 
@@ -99,10 +102,13 @@ class ConvergenceConfig:
 
     Parameters
     ----------
-    sections : tuple of {"V", "VI"}
-        Which loops to run.
+    sections : tuple of {"V", "VI", "VI-ideal"}
+        Which loops to run (``VI-ideal``: the servo with imposed currents, what the PI current
+        loop costs).
     discretizations : tuple of Discretization
-        Families of ``s^r``.
+        Families of ``s^r`` (Sections V and VI).
+    ideal_discretizations, ideal_realizations : tuple
+        Families and realizations of ``VI-ideal`` (default: Oustaloup [1e-2, 1e4], integral).
     orders : tuple of int
         Orders N of every family.
     realizations : tuple of {"faithful", "integral"}
@@ -115,12 +121,12 @@ class ConvergenceConfig:
         Section VI speed step 0 -> amplitude (r/min).
     duration_vi_s : float
         Section VI record (s); the truth uses the same record.
-    ideal_current_loop : bool
-        Section VI with imposed currents instead of the PI current loop (what the current loop costs).
     """
 
     sections: tuple[str, ...] = SECTIONS
     discretizations: tuple[Discretization, ...] = DISCRETIZATIONS
+    ideal_discretizations: tuple[Discretization, ...] = (oustaloup(1e-2, 1e4),)
+    ideal_realizations: tuple[str, ...] = ("integral",)
     orders: tuple[int, ...] = tuple(range(3, 13))
     realizations: tuple[str, ...] = ("faithful", "integral")
     algorithms: tuple[str, ...] = ("fo", "ifo")
@@ -128,14 +134,13 @@ class ConvergenceConfig:
     gain_scales_vi: tuple[float, ...] = (0.6, 1.0, 1.4)
     amplitude_rpm: float = 1000.0
     duration_vi_s: float = 0.6
-    ideal_current_loop: bool = False
 
     def __post_init__(self) -> None:
         for s in self.sections:
             check_choice("sections", s, SECTIONS)
         for a in self.algorithms:
             check_choice("algorithms", a, ("fo", "ifo"))
-        for r in self.realizations:
+        for r in self.realizations + self.ideal_realizations:
             check_choice("realizations", r, ("faithful", "integral"))
         if not self.orders or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.orders):
             raise ValueError(f"orders={self.orders!r} is out of range: give integers >= 1")
@@ -143,6 +148,17 @@ class ConvergenceConfig:
     def gain_scales(self, section: str) -> tuple[float, ...]:
         """K of ``section``."""
         return self.gain_scales_v if section == "V" else self.gain_scales_vi
+
+    def grid(self, section: str) -> tuple[tuple[Discretization, ...], tuple[str, ...]]:
+        """(families, realizations) of ``section``."""
+        if section == "VI-ideal":
+            return self.ideal_discretizations, self.ideal_realizations
+        return self.discretizations, self.realizations
+
+
+def truth_section(section: str) -> str:
+    """The section whose continuous truth ``section`` is compared with (VI-ideal: VI's)."""
+    return "VI" if section == "VI-ideal" else section
 
 
 #: The reduced grid of ``--quick`` (tests): two families, two orders, one realization, K = 1 only.
@@ -180,10 +196,10 @@ def cases(cfg: ConvergenceConfig) -> list[Case]:
     -------
     list of Case
     """
-    out = [Case(s, a, k, truth=True) for s in cfg.sections for a in ("io",) + cfg.algorithms
-           for k in cfg.gain_scales(s)]
+    truths = tuple(dict.fromkeys(truth_section(s) for s in cfg.sections))
+    out = [Case(s, a, k, truth=True) for s in truths for a in ("io",) + cfg.algorithms for k in cfg.gain_scales(s)]
     out += [Case(s, "io", k) for s in cfg.sections for k in cfg.gain_scales(s)]
-    out += [Case(s, a, k, d, n, r) for s in cfg.sections for d in cfg.discretizations for r in cfg.realizations
+    out += [Case(s, a, k, d, n, r) for s in cfg.sections for d in cfg.grid(s)[0] for r in cfg.grid(s)[1]
             for n in cfg.orders for a in cfg.algorithms for k in cfg.gain_scales(s)]
     return out
 
@@ -202,7 +218,7 @@ def _section5_controller(case: Case):
     return replace(c, eso=replace(c.eso, fractional_options=d.options))
 
 
-def _section6_controller(case: Case, cfg: ConvergenceConfig) -> dict[str, Any]:
+def _section6_controller(case: Case) -> dict[str, Any]:
     """Keywords of ``section6_scenario`` / ``section6_adrc_config`` for the observer of ``case``."""
     if case.algorithm == "io":
         return {}
@@ -273,7 +289,7 @@ def run_case(case: Case, cfg: ConvergenceConfig) -> dict[str, Any]:
         if case.section == "V":
             ctrl = _section5_controller(case)
         else:
-            ctrl = section6_adrc_config(case.algorithm, case.gain_scale, **_section6_controller(case, cfg))
+            ctrl = section6_adrc_config(case.algorithm, case.gain_scale, **_section6_controller(case))
         lin = ADRCController(ctrl).linear_realization()
     except (ValueError, np.linalg.LinAlgError) as exc:
         return {**base, "status": "invalid", "error": f"{type(exc).__name__}: {str(exc)[:200]}",
@@ -286,8 +302,8 @@ def run_case(case: Case, cfg: ConvergenceConfig) -> dict[str, Any]:
         t, y = _linear_step(lin, loop, ctrl.eso.ts_s, t_end)
     else:
         sc = section6_scenario(case.algorithm, case.gain_scale, step_rpm=cfg.amplitude_rpm,
-                               duration_s=cfg.duration_vi_s, ideal_current_loop=cfg.ideal_current_loop,
-                               **_section6_controller(case, cfg))
+                               duration_s=cfg.duration_vi_s, ideal_current_loop=case.section == "VI-ideal",
+                               **_section6_controller(case))
         tr = run_scenario(sc)
         t, y = tr.t_s, tr.speed_rpm / cfg.amplitude_rpm
         iq = np.abs(tr.i_q_ref_A)
@@ -378,7 +394,7 @@ def _distance(key: dict[str, Any], runs: list[dict[str, Any]], truth: dict) -> d
         out["note"] = ", ".join(f"K={r['gain_scale']:g}: {r.get('error') or 'rho %.6g' % r['spectral_radius']}"
                                 for r in bad)
         return out
-    tr = {r["gain_scale"]: truth[(sec, alg, r["gain_scale"])] for r in runs}
+    tr = {r["gain_scale"]: truth[(truth_section(sec), alg, r["gain_scale"])] for r in runs}
     d_os = {r["gain_scale"]: r["overshoot_pct"] - tr[r["gain_scale"]]["overshoot_pct"] for r in runs}
     d_sse = {r["gain_scale"]: r["steady_state_error"] - tr[r["gain_scale"]]["steady_state_error"] for r in runs}
     k1 = next((r for r in runs if r["gain_scale"] == 1.0), None)
@@ -532,25 +548,31 @@ def pivot_rows(dist: list[dict[str, Any]], floors: dict[str, float], col: str, f
 
 
 def figure(path: Path, dist: list[dict[str, Any]], floors: dict[str, float]) -> None:
-    """``convergence.png``: max_K |overshoot distance| vs N, one panel per section and algorithm."""
+    """``convergence.png``: max_K |overshoot distance| vs N, one panel per section (rows) and
+    algorithm (columns); solid: integral realization, dashed: faithful; the IO floor and floor + 0.5 pp."""
     plt = pyplot()
-    panels = sorted({(r["section"], r["algorithm"]) for r in dist}, key=lambda p: (SECTIONS.index(p[0]), p[1]))
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.2), squeeze=False, sharey=True)
-    for ax, (sec, alg) in zip(axes[0], panels):
+    secs = [s for s in SECTIONS if any(r["section"] == s for r in dist)]
+    algs = sorted({r["algorithm"] for r in dist})
+    fig, axes = plt.subplots(len(secs), len(algs), figsize=(5.5 * len(algs), 4.0 * len(secs)), squeeze=False,
+                             sharey=True)
+    for ax, (sec, alg) in zip(axes.flat, [(s, a) for s in secs for a in algs]):
         g = _group([r for r in dist if r["section"] == sec and r["algorithm"] == alg], ("family", "realization"))
-        for k, ((fam, real), rs) in enumerate(sorted(g.items())):
+        families = list(dict.fromkeys(r["family"] for r in dist))
+        for (fam, real), rs in sorted(g.items()):
             pts = sorted((r["order"], r["max_abs_d_overshoot_pp"]) for r in rs if r["status"] == "ok")
             if pts:
-                ax.plot(*zip(*pts), "-" if real == "integral" else "--", marker="o", ms=3, color=f"C{k // 2}",
-                        label=f"{fam}, {real}")
+                ax.plot(*zip(*pts), "-" if real == "integral" else "--", marker="o", ms=3,
+                        color=f"C{families.index(fam)}", label=f"{fam}, {real}")
         ax.axhline(floors[sec], color="k", lw=1, label="IO floor")
         ax.axhline(floors[sec] + FLOOR_MARGIN_PP, color="k", lw=1, ls=":", label="floor + 0.5 pp")
         ax.set_yscale("log")
         ax.set_xlabel("order N")
+        ax.set_xticks(sorted({r["order"] for r in dist}))
         ax.set_title(f"Section {sec}: {LABEL[alg]}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel("max over K of |overshoot - truth| (pp)")
-    axes[0][-1].legend(fontsize=6, loc="upper right")
+        ax.legend(fontsize=6, loc="upper right")
+    for row in axes:
+        row[0].set_ylabel("max over K of |overshoot - truth| (pp)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -653,7 +675,9 @@ def main(argv: list[str]) -> int:
     """``ifoadrc study convergence --out DIR [options]``; returns the exit code (2: bad options)."""
     ap = OptionParser(prog="ifoadrc study convergence", description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, type=path_option("--out", "dir"), help="output directory")
-    ap.add_argument("--sections", default="V,VI", help="comma-separated sections to run: V, VI (default V,VI)")
+    ap.add_argument("--sections", default=",".join(SECTIONS),
+                    help="comma-separated loops to run: V, VI, VI-ideal (the servo with imposed currents; "
+                         "default all)")
     ap.add_argument("--processes", type=number_option("--processes", "an integer >= 1", lambda v: v >= 1,
                                                       integer=True), default=1,
                     help="worker processes (default 1; 2 uses both cores of a 2-core machine)")
@@ -663,7 +687,7 @@ def main(argv: list[str]) -> int:
     try:
         sections = tuple(s.strip() for s in args.sections.split(",") if s.strip())
         if not sections:
-            raise ValueError(f"sections={args.sections!r} is out of range: choose one or more of V, VI")
+            raise ValueError(f"sections={args.sections!r} is out of range: choose one or more of {', '.join(SECTIONS)}")
         cfg = replace(QUICK if args.quick else ConvergenceConfig(), sections=sections)
     except ValueError as exc:
         print(f"ifoadrc study convergence: {exc}", file=sys.stderr)
