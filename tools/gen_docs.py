@@ -19,7 +19,8 @@ The block names say where the content comes from:
     the output of ``ifoadrc accuracy`` (``--accuracy``);
 ``SOURCE/FILE``
     the file ``FILE.md`` that a study or an experiment wrote into its output directory, SOURCE one
-    of ``section5``, ``section6``, ``observers``, ``experiment_section5``, ``experiment_section6``
+    of ``section5``, ``section6``, ``observers``, ``convergence``, ``experiment_section5``,
+    ``experiment_section6``
     (``--run SOURCE`` runs it into ``out/docs/SOURCE``; ``--dir SOURCE=DIR`` takes an existing
     output directory);
 ``bench/NAME``
@@ -63,6 +64,7 @@ SOURCES: dict[str, str] = {
     "section5": "ifoadrc study section5 --out DIR",
     "section6": "ifoadrc study section6 --out DIR",
     "observers": "ifoadrc study observers --out DIR",
+    "convergence": "ifoadrc study convergence --out DIR --processes 2",
     "experiment_section5": "ifoadrc experiment config/experiment_section5.yaml --out DIR --force",
     "experiment_section6": "ifoadrc experiment config/experiment_section6.yaml --out DIR --force",
 }

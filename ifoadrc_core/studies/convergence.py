@@ -1,13 +1,15 @@
 """Convergence of the fractional discretizations to the continuous design (Sections V and VI).
 
-``ifoadrc study convergence --out DIR [--sections V,VI] [--processes P] [--quick] [--no-figures]``
-runs every discretization of the FO/IFO-ESO's ``s^r`` on the grid below and writes its distance
-from the continuous-time truth (the exactly fractional loops by Laplace inversion,
-``_continuous``) to DIR: ``results.json``; ``distances.md``/``.csv`` (one row per section,
-discretization, realization, order N and algorithm); ``overshoot_by_order.md``/``.csv``,
-``settling_by_order.md``, ``sse_by_order.md``, ``fluctuation_by_order.md`` (pivots over N);
-``floor.md``/``.csv`` (IO-ADRC, which has no fractional operator); ``summary.md`` and
-``convergence.png`` (|overshoot distance| vs N, one panel per section and algorithm).
+``ifoadrc study convergence --out DIR [--sections V,VI,VI-ideal] [--processes P] [--quick]
+[--no-figures]`` runs every discretization of the FO/IFO-ESO's ``s^r`` on the grid below and
+writes its distance from the continuous-time truth (the exactly fractional loops by Laplace
+inversion, ``_continuous``) to DIR: ``results.json``; ``distances.md``/``.csv`` (one row per
+section, discretization, realization, order N and algorithm); the pivots over N (``.md`` and
+``.csv``) ``overshoot_by_order``, ``max_overshoot_by_order``, ``settling_by_order``,
+``sse_by_order``, ``fluctuation_by_order``, ``integral_action_by_order``; ``floor`` (IO-ADRC,
+which has no fractional operator); ``truth``; ``summary.md`` and ``convergence.png``
+(|overshoot distance| vs N, one panel per section and algorithm). The full grid is 1287 runs,
+about 3 min with ``--processes 2`` on an idle 2-core machine.
 
 Grid: ``irid`` with Chen's 200-sample window and the windows 800 and 3200; ``oustaloup`` on the
 bands [1e-2, 1e4] and [1e-3, 2e4] rad/s (prewarped at the band's geometric mean); orders
@@ -509,7 +511,9 @@ PIVOTS = {"overshoot_by_order": ("d_overshoot_pp", "+.2f", "overshoot distance a
           "settling_by_order": ("d_settling_s", "+.3f", "2 % settling-time distance at K = 1 (s; never: does not settle)",
                                 None),
           "sse_by_order": ("d_sse", "+.4f", "steady_state_error distance at K = 1", "sse"),
-          "fluctuation_by_order": ("d_fluctuation", "+.3f", "overshoot-fluctuation distance", None)}
+          "fluctuation_by_order": ("d_fluctuation", "+.3f", "overshoot-fluctuation distance", None),
+          "integral_action_by_order": ("integral_action", "", "integral action at every K (discrete DC gains: "
+                                       "abs(d->y) < 1e-12 and abs(1 - y/r) <= 1e-5; ?: DC solve singular)", None)}
 
 
 def _cell(r: dict[str, Any] | None, col: str, fmt: str) -> str:
@@ -519,7 +523,9 @@ def _cell(r: dict[str, Any] | None, col: str, fmt: str) -> str:
         return r["status"]
     v = r.get(col)
     if v is None:
-        return "never" if col == "d_settling_s" else "-"
+        return {"d_settling_s": "never", "integral_action": "?"}.get(col, "-")
+    if isinstance(v, bool):
+        return "yes" if v else "no"
     return format(v, fmt)
 
 
@@ -570,7 +576,7 @@ def figure(path: Path, dist: list[dict[str, Any]], floors: dict[str, float]) -> 
         ax.set_xticks(sorted({r["order"] for r in dist}))
         ax.set_title(f"Section {sec}: {LABEL[alg]}", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6, loc="upper right")
+        ax.legend(fontsize=5.5, loc="upper right", ncol=2)
     for row in axes:
         row[0].set_ylabel("max over K of |overshoot - truth| (pp)")
     fig.tight_layout()
