@@ -255,7 +255,7 @@ def _discrete_checks(lin: Any, loop: A.ADRCLoop, ts_s: float) -> dict[str, Any]:
         try:
             ss = A.discrete_steady_state(lin, loop, ts_s)
             out.update(one_minus_y_over_r=ss.steady_state_error, disturbance_dc_gain=ss.disturbance_gain,
-                       integral_action=bool(ss.integral_action and ss.zero_steady_state_error))
+                       integral_action=bool(ss.integral_action))
         except np.linalg.LinAlgError as exc:  # near-singular DC solve (band edges at 1e-3 rad/s)
             out.update(integral_action=None, steady_state_note=f"LinAlgError: {exc}")
     return out
@@ -274,7 +274,9 @@ def run_case(case: Case, cfg: ConvergenceConfig) -> dict[str, Any]:
     dict
         ``section, algorithm, gain_scale, family, method, order, realization, status``
         (``ok`` | ``unstable`` | ``invalid``), the ``step_row`` metrics when simulated,
-        ``spectral_radius``, ``integral_action``, ``wall_s``; Section VI adds ``max_iq_ref_A``.
+        ``spectral_radius``, ``integral_action`` (discrete DC gain |d->y| < 1e-12),
+        ``one_minus_y_over_r`` (DC; a few 1e-6 of rounding with bands reaching 1e-3 rad/s),
+        ``wall_s``; Section VI adds ``max_iq_ref_A`` and ``current_limited_fraction``.
     """
     t0 = time.perf_counter()
     base = {"section": case.section, "algorithm": case.algorithm, "gain_scale": case.gain_scale,
@@ -413,6 +415,8 @@ def _distance(key: dict[str, Any], runs: list[dict[str, Any]], truth: dict) -> d
                steady_state_error=None if k1 is None else k1["steady_state_error"],
                d_sse=None if k1 is None else d_sse[1.0], max_abs_d_sse=max(abs(v) for v in d_sse.values()),
                integral_action=None if None in ia else all(ia),
+               max_abs_one_minus_y_over_r=max((abs(r.get("one_minus_y_over_r", math.nan)) for r in runs),
+                                              default=None),
                max_iq_ref_A=max((r.get("max_iq_ref_A", math.nan) for r in runs), default=None))
     return out
 
@@ -491,6 +495,7 @@ DIST_COLUMNS = (Column("section", "Section", ""), Column("family", "Discretizati
                 Column("d_settling_s", "d settling 2% K=1 (s)", "+.4f"), Column("never", "never settles (runs)", "d"),
                 Column("d_fluctuation", "d fluctuation", "+.4f"), Column("d_sse", "d SS error K=1", "+.5f"),
                 Column("max_abs_d_sse", "max abs d SS error", ".5f"), Column("integral_action", "integral action", ""),
+                Column("max_abs_one_minus_y_over_r", "max abs(1 - y/r) at DC", ".1e"),
                 Column("spectral_radius_max", "max rho", ".7f"))
 FLOOR_COLUMNS = (Column("section", "Section", ""), Column("algorithm", "Algorithm", ""),
                  Column("d_overshoot_pp", "d overshoot K=1 (pp)", "+.2f"),
@@ -512,8 +517,8 @@ PIVOTS = {"overshoot_by_order": ("d_overshoot_pp", "+.2f", "overshoot distance a
                                 None),
           "sse_by_order": ("d_sse", "+.4f", "steady_state_error distance at K = 1", "sse"),
           "fluctuation_by_order": ("d_fluctuation", "+.3f", "overshoot-fluctuation distance", None),
-          "integral_action_by_order": ("integral_action", "", "integral action at every K (discrete DC gains: "
-                                       "abs(d->y) < 1e-12 and abs(1 - y/r) <= 1e-5; ?: DC solve singular)", None)}
+          "integral_action_by_order": ("integral_action", "", "integral action at every K (discrete DC gain "
+                                       "abs(d->y) < 1e-12; ?: DC solve singular)", None)}
 
 
 def _cell(r: dict[str, Any] | None, col: str, fmt: str) -> str:
