@@ -325,7 +325,8 @@ def _run_indexed(args: tuple[int, Case, ConvergenceConfig]) -> tuple[int, dict[s
 
 def run_cases(case_list: list[Case], cfg: ConvergenceConfig, processes: int = 1,
               progress: Callable[[str], None] | None = None, every_s: float = 10.0) -> list[dict[str, Any]]:
-    """:func:`run_case` of every case (in order), over ``processes`` workers, with progress lines.
+    """:func:`run_case` of every case, over ``processes`` workers, with progress lines; the rows
+    come back in the order of ``case_list``.
 
     Parameters
     ----------
@@ -345,7 +346,8 @@ def run_cases(case_list: list[Case], cfg: ConvergenceConfig, processes: int = 1,
     """
     if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
         raise ValueError(f"processes={processes!r} is out of range: it must be an integer >= 1")
-    jobs = [(i, c, cfg) for i, c in enumerate(case_list)]
+    # submitted in a fixed shuffled order, so that the rate (and the ETA) mixes cheap and long runs
+    jobs = [(int(i), case_list[i], cfg) for i in np.random.default_rng(0).permutation(len(case_list))]
     out: dict[int, dict[str, Any]] = {}
     t0 = last = time.perf_counter()
 
