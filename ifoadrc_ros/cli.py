@@ -13,7 +13,7 @@ from ifoadrc_core.studies.registry import Registry
 # name -> (module with main(argv), one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "accuracy": ("ifoadrc_core.studies.accuracy", "accuracy table of the s^r discretizations"),
-    "study": ("ifoadrc_core.studies.study", "paper studies: section5, section6, observers"),
+    "study": ("ifoadrc_core.studies.study", "paper studies: section5, section6, observers, convergence"),
     "bag": ("ifoadrc_core.studies.bag", "recorded bags: info | check | repair BAG"),
     "score": ("ifoadrc_core.studies.score", "step-response tables (table_1/table_2 layout) from bags"),
     "experiment": ("ifoadrc_ros.experiment", "run a gain-variation protocol on the stack, record, score"),

@@ -59,7 +59,7 @@ from ..plants import MOTOR_60ST_M00630C
 from ..presets import SECTION6, section6_adrc_config, section6_scenario
 from ..simulation import run_scenario
 from ..statespace import feedback_compose
-from ..validation import OptionParser, check_choice, number_option, path_option
+from ..validation import OptionParser, check_choice, check_positive, number_option, path_option
 from ._common import LABEL, json_ready, progress_printer, pyplot
 from ._continuous import section6_loop, step_row
 from ._section5_config import Section5Config, controller_config
@@ -146,6 +146,12 @@ class ConvergenceConfig:
             check_choice("realizations", r, ("faithful", "integral"))
         if not self.orders or any(isinstance(n, bool) or not isinstance(n, int) or n < 1 for n in self.orders):
             raise ValueError(f"orders={self.orders!r} is out of range: give integers >= 1")
+        for name in ("gain_scales_v", "gain_scales_vi"):
+            ks = getattr(self, name)
+            if not ks or not all(isinstance(k, (int, float)) and math.isfinite(k) and k > 0 for k in ks):
+                raise ValueError(f"{name}={ks!r} is out of range: give finite gain scales K > 0")
+        check_positive("duration_vi_s", self.duration_vi_s, "the Section VI record", unit=" s")
+        check_positive("amplitude_rpm", self.amplitude_rpm, "the speed step", unit=" r/min")  # rated: the servo
 
     def gain_scales(self, section: str) -> tuple[float, ...]:
         """K of ``section``."""
@@ -699,8 +705,11 @@ def main(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     try:
         sections = tuple(s.strip() for s in args.sections.split(",") if s.strip())
+        rule = f"choose one or more of {', '.join(SECTIONS)}, comma-separated"
         if not sections:
-            raise ValueError(f"sections={args.sections!r} is out of range: choose one or more of {', '.join(SECTIONS)}")
+            raise ValueError(f"--sections={args.sections!r} is out of range: {rule}")
+        for sec in sections:
+            check_choice("--sections", sec, SECTIONS, rule)
         cfg = replace(QUICK if args.quick else ConvergenceConfig(), sections=sections)
     except ValueError as exc:
         print(f"ifoadrc study convergence: {exc}", file=sys.stderr)

@@ -127,8 +127,17 @@ def test_cli_quick_writes_every_output(tmp_path):
 @pytest.mark.parametrize("args, option, value", [
     (["--processes", "0"], "--processes", "0"),
     (["--processes", "two"], "--processes", "two"),
-    (["--sections", "VII"], "sections", "VII"),
+    (["--sections", "VII"], "--sections", "VII"),
+    (["--sections", ","], "--sections", ","),
 ])
 def test_cli_bad_options_one_line(args, option, value, tmp_path):
     r = run_cli(["study", "convergence", "--out", str(tmp_path / "c"), *args], tmp_path)
     assert_refused(r, option, value)
+
+
+@pytest.mark.parametrize("kw, name", [({"gain_scales_vi": (0.0,)}, "gain_scales_vi"), ({"orders": (0,)}, "orders"),
+                                      ({"duration_vi_s": -1.0}, "duration_vi_s"), ({"sections": ("X",)}, "sections"),
+                                      ({"realizations": ("exact",)}, "realizations")])
+def test_config_refuses_bad_values_naming_them(kw, name):
+    with pytest.raises(ValueError, match=f"^{name}="):
+        C.ConvergenceConfig(**kw)
