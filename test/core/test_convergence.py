@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from cli_helpers import assert_refused, run_cli
@@ -141,3 +142,23 @@ def test_cli_bad_options_one_line(args, option, value, tmp_path):
 def test_config_refuses_bad_values_naming_them(kw, name):
     with pytest.raises(ValueError, match=f"^{name}="):
         C.ConvergenceConfig(**kw)
+
+
+def test_section5_linear_loop_equals_the_engine():
+    """The study's Section V runs (linear discrete loop) are the Section V study's engine
+    recursion (``simulate_step``: controller object + ZOH plant), here for the paper's IRID-7."""
+    from ifoadrc_core.controllers import ADRCController
+    from ifoadrc_core.studies._section5_config import Section5Config
+    from ifoadrc_core.studies._section5_parts import simulate_step
+
+    cfg5 = Section5Config()
+    case = C.Case("V", "ifo", 1.0, C.irid(200), 7, "faithful")
+    lin = ADRCController(C._section5_controller(case)).linear_realization()
+    t, y = C._linear_step(lin, cfg5.loop("ifo", 1.0), cfg5.ts_s, cfg5.t_end_s)
+    t_e, y_e, _ = simulate_step(cfg5, "ifo", 1.0, "irid", "faithful")
+    assert t.shape == t_e.shape
+    # two recursions of one linear system (composed matrices vs blockwise steps), 8001 steps of a
+    # stable loop: rounding ~1e-12 of the unit step; an indexing or feedthrough error is O(1e-2)
+    assert np.max(np.abs(y - y_e)) < 1e-9
+    r = C.run_case(case, C.ConvergenceConfig())
+    assert r["overshoot_pct"] == pytest.approx(32.67, abs=0.01)  # table_1, IRID 7 faithful, K = 1
