@@ -34,7 +34,10 @@ never settles is counted in ``never``, not averaged); overshoot fluctuation (``t
 max M_K - min M_K); ``steady_state_error`` (mean of the last 2 % of the record). A configuration
 whose ESO cannot be built (``discretize`` / ``ESOConfig`` raising) has status ``invalid``, one
 whose discrete closed loop has a spectral radius >= 1 has status ``unstable``; neither is
-simulated nor averaged. The floor is IO-ADRC's distance in the same section (sampling, and on
+simulated nor averaged. The spectral radius and the DC checks (``integral_action``: the
+disturbance-to-output DC gain < 1e-12; ``1 - y/r``) are those of the linear discrete loop of the
+controller's ``linear_realization()`` with the ZOH plant of the section's truth (for the servo:
+``eq_45`` at 8 kHz, i.e. the ideal current loop). The floor is IO-ADRC's distance in the same section (sampling, and on
 the servo the PI current loop and the limits); "converged from N" is the smallest N from which
 every larger order of the grid is stable with max_K |overshoot distance| <= floor + 0.5 pp.
 """
