@@ -1,7 +1,7 @@
 """The ``ifoadrc`` command: one entry point, one subcommand per job.
 
 Each subcommand lives in its own module with ``main(argv: list[str]) -> int`` and is imported
-only when it runs, so commands that need no ROS (``accuracy``, ``study``, ``score``) never
+only when it runs, so commands that need no ROS (``accuracy``, ``study``, ``score``, ``sweep``) never
 import rclpy.
 """
 from __future__ import annotations
@@ -16,6 +16,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "study": ("ifoadrc_core.studies.study", "paper studies: section5, section6, observers"),
     "bag": ("ifoadrc_core.studies.bag", "recorded bags: info | check | repair BAG"),
     "score": ("ifoadrc_core.studies.score", "step-response tables (table_1/table_2 layout) from bags"),
+    "sweep": ("ifoadrc_core.studies.sweep", "robustness maps over gains, observer and plant (local or Dask)"),
     "experiment": ("ifoadrc_ros.experiment", "run a gain-variation protocol on the stack, record, score"),
     "stack": ("ifoadrc_ros.stack", "run plant + controller nodes as processes (lockstep | realtime)"),
     "param": ("ifoadrc_ros.param", "ROS parameters of a node: list | get | set | describe"),

@@ -39,6 +39,7 @@ TIERS: tuple[tuple[str, ...], ...] = (
     ("analysis", "simulation", "presets"),    # loop analysis, closed-loop engine, paper presets
     ("bags",),                                # rosbag2 MCAP files
     ("scoring",),                             # bags -> segments -> metrics
+    ("sweeps",),                              # robustness sweeps: spec, scenarios, local/Dask runs, Parquet
     ("studies",),                             # studies, figures, command entry points
     ("ifoadrc_ros",),                         # ROS 2 nodes and their rclpy-free helpers
 )
@@ -50,13 +51,15 @@ ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "std_msgs", "sensor_msgs", 
                           "rosgraph_msgs", "diagnostic_msgs", "ament_index_python", "rosidl_runtime_py",
                           "launch", "launch_ros", "rmw_implementation", "ifoadrc_ros"})
 BAG_LIBRARIES = frozenset({"mcap", "mcap_ros2", "rosbags", "zstandard", "lz4"})
+SWEEP_LIBRARIES = frozenset({"pyarrow", "dask", "distributed"})  # the sweep extra
 PLOTTING = frozenset({"matplotlib"})
 #: Third-party top-level names allowed only in these units.
 EXCLUSIVE = {"matplotlib": ("studies",), **{name: ("bags",) for name in BAG_LIBRARIES}}
 #: Imports allowed inside functions, per unit: optional heavy dependencies only (each commented at
 #: its import); every other unit imports at module top.
 LAZY_ALLOWED = {**{u: frozenset() for tier in TIERS for u in tier},
-                "bags": BAG_LIBRARIES, "studies": PLOTTING, "plants": frozenset({"yaml"}),
+                "bags": BAG_LIBRARIES, "sweeps": SWEEP_LIBRARIES, "studies": PLOTTING | SWEEP_LIBRARIES,
+                "plants": frozenset({"yaml"}),
                 "ifoadrc_ros": ROS_PACKAGES}
 
 def _modules() -> dict[str, Path]:
