@@ -199,9 +199,7 @@ def write_maps(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> li
                     cmap, norm = scales[key]
                     mesh = ax.pcolormesh(np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5, z, cmap=cmap, norm=norm)
                 else:
-                    cmap = plt.get_cmap("viridis").copy()
-                    cmap.set_over("black")
-                    cmap.set_bad("white")
+                    cmap = plt.get_cmap("viridis").with_extremes(over="black", bad="white")
                     vmin, vmax = scales[key][1]
                     mesh = ax.pcolormesh(np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5, z, cmap=cmap, vmin=vmin,
                                          vmax=vmax)

@@ -220,7 +220,7 @@ class _Checker:
             raise self.error(key, value, "out of range", f"allowed {lo}..{hi}")
         return int(value)
 
-    def mapping(self, key: str, value: Any, allowed: tuple[str, ...]) -> dict[str, Any]:
+    def mapping(self, key: str, value: Any, allowed: tuple[str, ...], what: str = "field") -> dict[str, Any]:
         if value is None:
             return {}
         if not isinstance(value, dict):
@@ -228,7 +228,7 @@ class _Checker:
         for k in value:
             if not isinstance(k, str) or k not in allowed:
                 where = f"{key}.{k}" if key else str(k)
-                raise SweepSpecError(cap_message(f"{self.source}: {where} is not a sweep field (allowed: "
+                raise SweepSpecError(cap_message(f"{self.source}: {where} is not a sweep {what} (allowed: "
                                                  f"{', '.join(allowed)})"))
         return value
 
@@ -383,7 +383,7 @@ def parse_sweep(doc: Any, source: str = "<sweep>", base_dir: Path | None = None,
     req = Requirement(c.number("requirement.overshoot_pct_max", q.get("overshoot_pct_max", 25.0), 0.0, 1e4),
                       c.number("requirement.settling_time_5pct_s_max", q.get("settling_time_5pct_s_max", math.inf),
                                0.0, math.inf, lo_open=True, allow_inf=True))
-    raw_axes = c.mapping("axes", d["axes"], tuple(AXES))
+    raw_axes = c.mapping("axes", d["axes"], tuple(AXES), "axis")
     if not raw_axes:
         raise c.error("axes", d["axes"], "not allowed", "expected at least one axis")
     axes = tuple(_axis(c, name, raw, preset, samples is not None) for name, raw in raw_axes.items())
