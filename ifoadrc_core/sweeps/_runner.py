@@ -151,7 +151,13 @@ def _local(spec: SweepSpec, todo: list[int], processes: int) -> Iterator[tuple[i
         for c in todo:
             yield chunk_task(spec, c)
         return
-    ctx = get_context("fork") if "fork" in get_all_start_methods() else get_context()
+    # not "fork": the parent holds threads (pyarrow's pool, BLAS) whose locks a forked child may
+    # inherit held (workers hung); the fork server is a clean process that forks the workers
+    if "forkserver" in get_all_start_methods():
+        ctx = get_context("forkserver")
+        ctx.set_forkserver_preload(["ifoadrc_core.sweeps"])
+    else:
+        ctx = get_context("spawn")
     with ProcessPoolExecutor(min(processes, len(todo)), mp_context=ctx) as pool:
         pending = set()
         queue = list(todo)
@@ -178,7 +184,7 @@ def _dask(spec: SweepSpec, todo: list[int], address: str) -> Iterator[tuple[int,
         fp = spec.fingerprint()
         spec_f = client.scatter(spec, broadcast=True)
         futs = [client.submit(chunk_task, spec_f, c, key=f"ifoadrc-sweep-{fp}-{c}", pure=False) for c in todo]
-        for f in as_completed(futs):
+        for f in as_completed(futs, loop=client.loop):
             yield f.result()
     finally:
         client.close()
