@@ -12,7 +12,8 @@ radius 1 of the linearized discrete loop). Grid sweeps show the other axes at th
 values; random sweeps show the worst case over the samples in each 2-D bin (largest overshoot,
 longest settling, worst class, largest spectral radius). Stability class: 0 well-behaved, 1
 bounded but not well-behaved (slow, steady-state error or saturated tail), 2 diverged (not
-finite, tail error above the step, or a limit cycle at the current limits).
+finite, tail error above the step, or a limit cycle at the current limits); the overshoot and
+settling panels grey out the cells where a scenario diverged (black: never settles).
 """
 from __future__ import annotations
 
@@ -141,14 +142,14 @@ def map_cells(spec: SweepSpec, rows: Sequence[dict[str, Any]], x: str, y: str) -
     -------
     dict
         ``xlabels``, ``ylabels`` and, per algorithm, arrays (ny, nx) ``stability``, ``overshoot_pct``,
-        ``settling_time_5pct_s`` (inf: never settles) and ``spectral_radius``; NaN where no
-        scenario falls.
+        ``settling_time_5pct_s`` (inf: never settles), ``spectral_radius`` and ``diverged`` (1 where
+        a scenario of the cell diverged); NaN where no scenario falls.
     """
     xl, xi = _axis_cells(spec, x)
     yl, yi = _axis_cells(spec, y)
     others = [a for a in spec.axes if a.name not in (x, y)]
     out: dict[str, Any] = {"xlabels": xl, "ylabels": yl}
-    keys = ("stability", "overshoot_pct", "settling_time_5pct_s", "spectral_radius")
+    keys = ("stability", "overshoot_pct", "settling_time_5pct_s", "spectral_radius", "diverged")
     for alg in spec.algorithms:
         cells = {k: np.full((len(yl), len(xl)), np.nan) for k in keys}
         for r in rows:
@@ -161,7 +162,7 @@ def map_cells(spec: SweepSpec, rows: Sequence[dict[str, Any]], x: str, y: str) -
             vals = {"stability": _stability_class(r),
                     "overshoot_pct": math.inf if r["overshoot_pct"] is None else r["overshoot_pct"],
                     "settling_time_5pct_s": math.inf if settle is None else settle,
-                    "spectral_radius": r["spectral_radius"]}
+                    "spectral_radius": r["spectral_radius"], "diverged": float(r["diverged"])}
             for k in keys:  # the worst case per cell (grids: one scenario per cell)
                 old = cells[k][j, i]
                 cells[k][j, i] = vals[k] if np.isnan(old) else max(old, vals[k])
@@ -188,8 +189,9 @@ def write_maps(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> li
             "overshoot_pct": (None, (0.0, min(OVERSHOOT_CAP_PCT, max(over_all, default=1.0)) or 1.0)),
             "settling_time_5pct_s": (None, (0.0, max(settle_all, default=spec.run.duration_s))),
         }
-        titles = {"stability": "stability (0 ok, 1 bounded, 2 diverged)", "overshoot_pct": "overshoot %",
-                  "settling_time_5pct_s": "5 % settling s (black: never)"}
+        titles = {"stability": "stability (0 ok, 1 bounded, 2 diverged)",
+                  "overshoot_pct": "overshoot % (grey: diverged)",
+                  "settling_time_5pct_s": "5 % settling s (black: never, grey: diverged)"}
         for row, key in enumerate(("stability", "overshoot_pct", "settling_time_5pct_s")):
             mesh = None
             for col, alg in enumerate(algs):
@@ -203,6 +205,9 @@ def write_maps(spec: SweepSpec, rows: Sequence[dict[str, Any]], out: Path) -> li
                     vmin, vmax = scales[key][1]
                     mesh = ax.pcolormesh(np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5, z, cmap=cmap, vmin=vmin,
                                          vmax=vmax)
+                    div = np.ma.masked_where(~(cells[alg]["diverged"] == 1.0), np.ones((ny, nx)))
+                    ax.pcolormesh(np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5, div,
+                                  cmap=ListedColormap(["0.65"]), vmin=0.0, vmax=2.0)
                 rho = np.ma.masked_invalid(cells[alg]["spectral_radius"])
                 if nx > 1 and ny > 1 and rho.count() and np.nanmin(rho.filled(np.nan)) < 1.0 < np.nanmax(
                         rho.filled(np.nan)):
