@@ -3,7 +3,8 @@
     .venv/bin/python bench/bench_sweep.py [--scenarios N] [--chunk C] [--full]
 
 1. a Section VI sweep (PMSM servo, 1000 r/min step, 0.3 s, IO/FO/IFO over K x b/b0, paper
-   discretization) of N scenarios (default 150) in chunks of C (default 25): scenarios per
+   discretization) of N scenarios (default 150) in chunks of C (default 25), best of
+   ``--repeat`` interleaved rounds: scenarios per
    second of the plain vectorized batch engine (``simulation.run_batch(vectorize=True)`` per
    chunk: no eigenvalue check, metrics or files), of the sweep run locally with 1 and 2 worker
    processes, and of the sweep on a ``distributed.LocalCluster`` of two worker processes (TCP on
@@ -62,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", type=int, default=150)
     ap.add_argument("--chunk", type=int, default=25)
+    ap.add_argument("--repeat", type=int, default=2, help="rounds over the engines; the best wall time counts")
     ap.add_argument("--full", action="store_true", help="also run the 10,000-scenario sweep (long)")
     args = ap.parse_args(argv)
     from distributed import LocalCluster
@@ -70,21 +72,37 @@ def main(argv: list[str] | None = None) -> int:
     n = spec.scenarios
     print(f"# bench_sweep: {os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.2f}; Section VI sweep of "
           f"{n} scenarios (0.3 s, 4800 ticks each), chunks of {spec.chunk_size}\n")
-    rows = []
-    t_plain = plain_batch(spec)
-    rows.append(("plain vectorized batch (run_batch per chunk, 1 process)", t_plain, None))
-    rows.append(("sweep, local, 1 process", *timed_sweep(spec, processes=1)))
-    rows.append(("sweep, local, 2 processes", *timed_sweep(spec, processes=2)))
     tiny = parse_sweep({"preset": "section5", "algorithms": ["io"], "chunk_size": 1,
                         "run": {"duration_s": 20 / 8000.0, "step": 1.0},
                         "axes": {"gain_scale": {"values": [0.5 + 0.05 * i for i in range(40)]}}}, "tiny")
-    over = [("local, 1 process", *timed_sweep(tiny, processes=1)), ("local, 2 processes", *timed_sweep(tiny, processes=2))]
+    names = ("plain vectorized batch (run_batch per chunk, 1 process)", "sweep, local, 1 process",
+             "sweep, local, 2 processes", "sweep, Dask LocalCluster, 2 worker processes (TCP)")
+    onames = ("local, 1 process", "local, 2 processes", "Dask LocalCluster, 2 workers")
+    best: dict[str, tuple[float, float]] = {}
+    obest: dict[str, tuple[float, float]] = {}
+
+    def keep(table, name, wall, comp):
+        if name not in table or wall < table[name][0]:
+            table[name] = (wall, comp)
+
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tcp", host="127.0.0.1",
                       dashboard_address=None, silence_logs=40) as cluster:
         addr = cluster.scheduler_address
         timed_sweep(tiny, scheduler=addr)  # warm-up: the workers import the project
-        rows.append(("sweep, Dask LocalCluster, 2 worker processes (TCP)", *timed_sweep(spec, scheduler=addr)))
-        over.append(("Dask LocalCluster, 2 workers", *timed_sweep(tiny, scheduler=addr)))
+        for _ in range(max(1, args.repeat)):  # interleaved rounds: a change of the machine's load hits every row
+            t = plain_batch(spec)
+            keep(best, names[0], t, t)
+            keep(best, names[1], *timed_sweep(spec, processes=1))
+            keep(best, names[2], *timed_sweep(spec, processes=2))
+            keep(best, names[3], *timed_sweep(spec, scheduler=addr))
+            keep(obest, onames[0], *timed_sweep(tiny, processes=1))
+            keep(obest, onames[1], *timed_sweep(tiny, processes=2))
+            keep(obest, onames[2], *timed_sweep(tiny, scheduler=addr))
+    t_plain = best[names[0]][0]
+    rows = [(name, *best[name]) for name in names]
+    over = [(name, *obest[name]) for name in onames]
+    print(f"Best of {max(1, args.repeat)} interleaved rounds. The sweep adds per scenario the eigenvalue check "
+          "(controller realization, composition, eigenvalues), the metrics and the Parquet chunk.\n")
     print("| engine | wall s | scenarios/s | ratio to the plain batch |")
     print("|---|---|---|---|")
     for name, wall, _ in rows:

@@ -23,9 +23,10 @@ out="$(mktemp -d)"
   && "$venv/bin/ifoadrc" score --help >/dev/null \
   && "$venv/bin/ifoadrc" bag --help >/dev/null \
   && "$venv/bin/ifoadrc" observe --help >/dev/null \
-  && "$venv/bin/ifoadrc" study --help >/dev/null)
+  && "$venv/bin/ifoadrc" study --help >/dev/null \
+  && "$venv/bin/ifoadrc" sweep --help >/dev/null)
 rm -rf "$out"
-echo "[core install] ifoadrc --help, accuracy, score/bag/observe/study --help: ok (no rclpy)" >&2
+echo "[core install] ifoadrc --help, accuracy, score/bag/observe/study/sweep --help: ok (no rclpy)" >&2
 # The core tests and the layer checks against the installed package: the venv's pytest (not
 # `python -m pytest`) keeps the source tree off sys.path; the first test asserts where it imports from.
 MPLBACKEND=Agg IFOADRC_EXPECT_INSTALLED=1 "$venv/bin/pytest" -q -p no:cacheprovider test/core test/test_layers.py

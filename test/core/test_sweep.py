@@ -214,3 +214,15 @@ def test_command_bad_input_is_one_line_exit_2(tmp_path, args, words):
     res = run_cli(["sweep", *args], tmp_path)
     assert res.returncode == 2 and words in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("name", ["sweep_section6_paper.yaml", "sweep_section6_accurate.yaml"])
+def test_shipped_sweeps_are_valid_and_cover_both_discretizations(name):
+    from pathlib import Path
+
+    from ifoadrc_core.sweeps import load_sweep
+
+    spec = load_sweep(Path(__file__).resolve().parents[2] / "config" / name)
+    assert spec.preset == "section6" and spec.algorithms == ("io", "fo", "ifo")
+    assert spec.discretization == ("paper" if "paper" in name else "accurate")
+    assert 100 <= spec.scenarios <= 1000 < MAX_SCENARIOS

@@ -28,7 +28,6 @@ axes:
   b_ratio: {{range: [0.5, 2.0]}}
   discretization: {{values: [paper, accurate]}}
 """
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _spec(tmp: Path, samples: int, chunk: int) -> Path:
@@ -51,8 +50,7 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_results(tmp_path
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-c", "import sys; from ifoadrc_core.studies.sweep import main; sys.exit(main(sys.argv[1:]))",
            str(path), "--out", str(killed), "--processes", "1", "--quiet", "--no-maps"]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     chunks = killed / "chunks"
     deadline = time.monotonic() + 25.0
     try:
