@@ -40,7 +40,8 @@ def section6_spec(scenarios: int, chunk: int):
     bs = [0.5 + 1.5 * i / max(1, nb - 1) for i in range(nb)]
     return parse_sweep({"preset": "section6", "algorithms": ["io", "fo", "ifo"], "discretization": "paper",
                         "chunk_size": chunk, "run": {"duration_s": 0.3, "step": 1000.0},
-                        "axes": {"gain_scale": {"values": ks}, "b_ratio": {"values": bs}}}, "bench", max_scenarios=10**6)
+                        "axes": {"gain_scale": {"values": ks}, "b_ratio": {"values": bs}}}, "bench",
+                       max_scenarios=10**6)
 
 
 def plain_batch(spec) -> float:

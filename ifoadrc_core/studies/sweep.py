@@ -26,7 +26,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..sweeps import MAX_SCENARIOS, SweepRun, SweepSpec, SweepSpecError, arrow, load_sweep, read_results, run_sweep
+from ..sweeps import (MAX_SCENARIOS, SweepRun, SweepRunError, SweepSpec, SweepSpecError, arrow, load_sweep,
+                      read_results, run_sweep)
 from ..validation import OptionParser, number_option, path_option, usage_error
 from ._common import LABEL, json_ready, pyplot
 
@@ -278,7 +279,7 @@ def main(argv: list[str]) -> int:
         run = run_sweep(spec, args.out, processes=args.processes, scheduler=args.scheduler, restart=args.restart,
                         progress=not args.quiet)
         doc = write_outputs(spec, Path(args.out), run, maps=not args.no_maps)
-    except (SweepSpecError, ValueError) as exc:
+    except (SweepSpecError, SweepRunError) as exc:
         return usage_error(PROG, exc)
     for alg, s in doc["summary"].items():
         print(f"{LABEL[alg]}: meets the requirement in {100 * s['meets_requirement']:.1f} % of the box, "

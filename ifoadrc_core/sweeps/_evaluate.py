@@ -18,11 +18,11 @@ Per scenario (:func:`evaluate_chunk`):
   ``tail_saturated`` (i_q* or u at its limit anywhere in that tail), ``well_behaved`` (finite,
   tail_error <= ``run.tail_error_max`` and not tail_saturated: a loop in a limit cycle between
   the current limits is not), ``diverged`` (the simulated loop is unstable: not finite, or the
-  tail error exceeds the step itself, or a limit cycle at the limits in the tail), the step metrics of ``metrics.step_metrics`` (overshoot, 2 % and
-  5 % settling, rise time, steady-state error, IAE), ``peak_abs_actuator`` (peak measured |i_q|
-  in A, section6; peak |u|, section5), ``limit_fraction`` (share of the run with i_q* or u at
-  its limit) and ``meets_requirement`` (eig-stable, well-behaved, overshoot and 5 % settling
-  within ``requirement``).
+  tail error exceeds the step itself, or a limit cycle at the limits in the tail), the step
+  metrics of ``metrics.step_metrics`` (overshoot, 2 % and 5 % settling, rise time, steady-state
+  error, IAE), ``peak_abs_actuator`` (peak measured |i_q| in A, section6; peak |u|, section5),
+  ``limit_fraction`` (share of the run with i_q* or u at its limit) and ``meets_requirement``
+  (eig-stable, well-behaved, overshoot and 5 % settling within ``requirement``).
 """
 from __future__ import annotations
 

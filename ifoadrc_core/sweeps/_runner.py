@@ -27,7 +27,13 @@ from typing import Any, Callable, Iterator, TextIO
 from ._evaluate import RESULT_COLUMNS, chunk_points, evaluate_chunk, n_chunks
 from ._spec import SweepSpec
 
-__all__ = ["run_sweep", "SweepRun", "read_results", "results_schema", "Progress", "chunk_task", "arrow"]
+__all__ = ["SweepRunError", "run_sweep", "SweepRun", "read_results", "results_schema", "Progress", "chunk_task",
+           "arrow"]
+
+class SweepRunError(ValueError):
+    """A sweep that cannot run or be read: one line (missing extra, foreign DIR, missing chunks,
+    unreachable scheduler)."""
+
 
 CHUNK_DIR = "chunks"
 MANIFEST = "sweep.json"
@@ -35,12 +41,12 @@ _BOOL = {"eig_stable", "finite", "tail_saturated", "diverged", "well_behaved", "
 
 
 def arrow():
-    """``(pyarrow, pyarrow.parquet)``; a one-line ``ValueError`` when the sweep extra is missing."""
+    """``(pyarrow, pyarrow.parquet)``; a one-line ``SweepRunError`` when the sweep extra is missing."""
     try:
         import pyarrow as pa  # the sweep extra (results files): optional
         import pyarrow.parquet as pq
     except ImportError:
-        raise ValueError("ifoadrc sweep needs pyarrow (the sweep extra): pip install '.[sweep]'") from None
+        raise SweepRunError("ifoadrc sweep needs pyarrow (the sweep extra): pip install '.[sweep]'") from None
     return pa, pq
 
 
@@ -136,7 +142,7 @@ def _prepare(spec: SweepSpec, out: Path, restart: bool) -> list[int]:
         except (OSError, ValueError):
             old = None
         if old != fp:
-            raise ValueError(f"--out={str(out)!r} is not allowed: it holds chunks of another sweep (fingerprint "
+            raise SweepRunError(f"--out={str(out)!r} is not allowed: it holds chunks of another sweep (fingerprint "
                              f"{old}, this one {fp}); use another directory or --restart")
     cdir.mkdir(parents=True, exist_ok=True)
     man.write_text(json.dumps({"fingerprint": fp, "scenarios": spec.scenarios, "chunks": n_chunks(spec),
@@ -173,12 +179,13 @@ def _dask(spec: SweepSpec, todo: list[int], address: str) -> Iterator[tuple[int,
     try:
         from distributed import Client, as_completed  # the sweep extra: imported only for --scheduler
     except ImportError:
-        raise ValueError("--scheduler needs dask and distributed (the sweep extra): pip install '.[sweep]'") from None
+        raise SweepRunError("--scheduler needs dask and distributed (the sweep extra): "
+                            "pip install '.[sweep]'") from None
 
     try:
         client = Client(address, timeout="20s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
-        raise ValueError(f"--scheduler={address!r} is not allowed: cannot reach the Dask scheduler "
+        raise SweepRunError(f"--scheduler={address!r} is not allowed: cannot reach the Dask scheduler "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     try:
         fp = spec.fingerprint()
@@ -241,13 +248,13 @@ def read_results(spec: SweepSpec, out: Path | str):
 
     Raises
     ------
-    ValueError
+    SweepRunError
         If a chunk is missing (the sweep has not finished).
     """
     out = Path(out)
     missing = [c for c in range(n_chunks(spec)) if not _chunk_path(out, c).exists()]
     if missing:
-        raise ValueError(f"--out={str(out)!r} is not allowed: {len(missing)} of {n_chunks(spec)} chunks are "
+        raise SweepRunError(f"--out={str(out)!r} is not allowed: {len(missing)} of {n_chunks(spec)} chunks are "
                          f"missing (first: {missing[0]}): run the sweep to the end")
     pa, pq = arrow()
     schema = results_schema(spec)

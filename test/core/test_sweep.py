@@ -226,3 +226,23 @@ def test_shipped_sweeps_are_valid_and_cover_both_discretizations(name):
     assert spec.preset == "section6" and spec.algorithms == ("io", "fo", "ifo")
     assert spec.discretization == ("paper" if "paper" in name else "accurate")
     assert 100 <= spec.scenarios <= 1000 < MAX_SCENARIOS
+
+
+def test_random_maps_show_the_worst_case_per_bin():
+    spec = parse_sweep(_with("bins", 2, _with("samples", 4, _with("axes", {
+        "gain_scale": {"range": [1.0, 4.0], "log": True}, "b_ratio": {"range": [0.5, 1.5]}}))))
+    base = {"algorithm": "io", "diverged": False, "well_behaved": True, "spectral_radius": 0.9,
+            "settling_time_5pct_s": 0.1}
+    rows = [dict(base, gain_scale=1.5, b_ratio=0.6, overshoot_pct=5.0),     # bin (0, 0)
+            dict(base, gain_scale=1.9, b_ratio=0.9, overshoot_pct=12.0, settling_time_5pct_s=None,
+                 spectral_radius=0.95),                                     # bin (0, 0): worse
+            dict(base, gain_scale=3.0, b_ratio=1.4, overshoot_pct=1.0, diverged=True, well_behaved=False,
+                 spectral_radius=1.2)]                                       # bin (1, 1) (x: log edge at 2)
+    rows += [dict(r, algorithm=a) for a in ("fo", "ifo") for r in rows]
+    c = map_cells(spec, rows, "gain_scale", "b_ratio")
+    io = c["io"]
+    assert c["xlabels"] == ["1.41", "2.83"]  # geometric bin centres of the log axis
+    assert io["overshoot_pct"][0, 0] == 12.0 and io["settling_time_5pct_s"][0, 0] == math.inf
+    assert io["spectral_radius"][0, 0] == 0.95 and io["stability"][0, 0] == 0
+    assert io["stability"][1, 1] == 2 and io["diverged"][1, 1] == 1.0
+    assert np.isnan(io["overshoot_pct"][0, 1]) and np.isnan(io["overshoot_pct"][1, 0])  # empty bins

@@ -48,7 +48,8 @@ def test_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_results(tmp_path
     spec = load_sweep(path)
     total = n_chunks(spec)
     killed = tmp_path / "killed"
-    cmd = [sys.executable, "-c", "import sys; from ifoadrc_core.studies.sweep import main; sys.exit(main(sys.argv[1:]))",
+    cmd = [sys.executable, "-c",
+           "import sys; from ifoadrc_core.studies.sweep import main; sys.exit(main(sys.argv[1:]))",
            str(path), "--out", str(killed), "--processes", "1", "--quiet", "--no-maps"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     chunks = killed / "chunks"
