@@ -246,3 +246,34 @@ def test_random_maps_show_the_worst_case_per_bin():
     assert io["spectral_radius"][0, 0] == 0.95 and io["stability"][0, 0] == 0
     assert io["stability"][1, 1] == 2 and io["diverged"][1, 1] == 1.0
     assert np.isnan(io["overshoot_pct"][0, 1]) and np.isnan(io["overshoot_pct"][1, 0])  # empty bins
+
+
+def test_noisy_section6_scenarios_are_seeded_per_point_and_repeatable():
+    """Current noise leaves the vectorized engine (per-scenario loop); the noise seed is the
+    point's, so a run repeats exactly and two points differ."""
+    doc = {"preset": "section6", "algorithms": ["fo"], "discretization": "accurate", "samples": 2,
+           "run": {"duration_s": 0.02, "step": 200.0},
+           "axes": {"current_noise_std_A": {"values": [0.2]}, "gamma": {"values": [0.8]}}}
+    spec = parse_sweep(doc)
+    pts = points(spec)
+    assert pts[0].values == pts[1].values and pts[0].seed != pts[1].seed  # the same point but its seed
+    a = evaluate_chunk(spec, pts)
+    b = evaluate_chunk(spec, pts[::-1])[::-1]
+    assert a == b and a[0]["iae"] != a[1]["iae"]  # repeatable; the noise differs with the seed
+    qspec = parse_sweep(_with("axes.current_noise_std_A", {"values": [0.0]}, doc))
+    quiet = evaluate_chunk(qspec, points(qspec)[:1])
+    assert quiet[0]["iae"] != a[0]["iae"] and all(r["finite"] for r in a)
+
+
+def test_progress_line_counts_runs_rate_and_eta():
+    import io
+
+    from ifoadrc_core.sweeps import Progress
+
+    buf = io.StringIO()
+    p = Progress(100, done=20, stream=buf, every_s=0.0)
+    p.update(30)
+    line = buf.getvalue().strip()
+    assert line.startswith("sweep: 50/100 runs (50 %), ") and "runs/s, ETA " in line
+    p.update(50)
+    assert buf.getvalue().strip().splitlines()[-1].startswith("sweep: 100/100 runs (100 %)")
