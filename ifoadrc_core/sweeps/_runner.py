@@ -175,7 +175,8 @@ def _local(spec: SweepSpec, todo: list[int], processes: int) -> Iterator[tuple[i
                 yield f.result()
 
 
-def _dask(spec: SweepSpec, todo: list[int], address: str) -> Iterator[tuple[int, list[dict[str, Any]], float]]:
+def _dask(spec: SweepSpec, todo: list[int], address: str,
+          timeout_s: float) -> Iterator[tuple[int, list[dict[str, Any]], float]]:
     try:
         from distributed import Client, as_completed  # the sweep extra: imported only for --scheduler
     except ImportError:
@@ -183,7 +184,7 @@ def _dask(spec: SweepSpec, todo: list[int], address: str) -> Iterator[tuple[int,
                             "pip install '.[sweep]'") from None
 
     try:
-        client = Client(address, timeout="20s", set_as_default=False)
+        client = Client(address, timeout=f"{timeout_s}s", set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise SweepRunError(f"--scheduler={address!r} is not allowed: cannot reach the Dask scheduler "
                          f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
@@ -198,8 +199,8 @@ def _dask(spec: SweepSpec, todo: list[int], address: str) -> Iterator[tuple[int,
 
 
 def run_sweep(spec: SweepSpec, out: Path | str, *, processes: int = 2, scheduler: str | None = None,
-              restart: bool = False, progress: bool = True,
-              on_chunk: Callable[[int], None] | None = None) -> SweepRun:
+              restart: bool = False, progress: bool = True, on_chunk: Callable[[int], None] | None = None,
+              scheduler_timeout_s: float = 20.0) -> SweepRun:
     """Run every chunk not yet in ``out/chunks`` (see the module docstring).
 
     Parameters
@@ -217,6 +218,8 @@ def run_sweep(spec: SweepSpec, out: Path | str, *, processes: int = 2, scheduler
         Print the progress line on stderr.
     on_chunk : callable, optional
         Called with the chunk number after each chunk is written.
+    scheduler_timeout_s : float
+        How long to try to reach the scheduler (s).
 
     Returns
     -------
@@ -231,7 +234,7 @@ def run_sweep(spec: SweepSpec, out: Path | str, *, processes: int = 2, scheduler
     total = n_chunks(spec)
     sizes = {c: len(range(c * spec.chunk_size, min((c + 1) * spec.chunk_size, spec.scenarios))) for c in range(total)}
     bar = Progress(spec.scenarios, spec.scenarios - sum(sizes[c] for c in todo), enabled=progress)
-    it = _dask(spec, todo, scheduler) if scheduler else _local(spec, todo, processes)
+    it = _dask(spec, todo, scheduler, scheduler_timeout_s) if scheduler else _local(spec, todo, processes)
     compute = 0.0
     for c, rows, dt in it:
         _write_chunk(spec, out, c, rows)

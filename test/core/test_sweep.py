@@ -277,3 +277,17 @@ def test_progress_line_counts_runs_rate_and_eta():
     assert line.startswith("sweep: 50/100 runs (50 %), ") and "runs/s, ETA " in line
     p.update(50)
     assert buf.getvalue().strip().splitlines()[-1].startswith("sweep: 100/100 runs (100 %)")
+
+
+def test_motor_file_is_the_nominal_motor_relative_to_the_sweep_file(tmp_path):
+    from ifoadrc_core.sweeps import load_sweep
+
+    (tmp_path / "m.yaml").write_text("motor: {j_kg_m2: 2.0e-4}\n")
+    (tmp_path / "s.yaml").write_text("preset: section6\nalgorithms: [io]\nmotor_file: m.yaml\n"
+                                     "run: {duration_s: 0.01, step: 100.0}\naxes: {gain_scale: {values: [1.0]}}\n")
+    spec = load_sweep(tmp_path / "s.yaml")
+    assert spec.motor.j_kg_m2 == 2.0e-4 and spec.motor.rs_ohm == 11.6
+    (tmp_path / "m.yaml").write_text("motor: {jj: 1}\n")
+    with pytest.raises(SweepSpecError, match=r"s.yaml: motor_file='m.yaml' is not allowed: cannot load the motor: "
+                                             r"motor file .*unknown field"):
+        load_sweep(tmp_path / "s.yaml")

@@ -93,3 +93,15 @@ def test_local_cluster_over_tcp_gives_the_local_results(tmp_path):
     assert run.chunks_run == n_chunks(spec) and run.backend == f"dask {addr}"
     assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)
     _assert_same(read_results(spec, tmp_path / "dask"), read_results(spec, local))
+
+
+def test_unreachable_scheduler_is_one_line(tmp_path):
+    pytest.importorskip("distributed")
+    from ifoadrc_core.sweeps import SweepRunError
+
+    spec = load_sweep(_spec(tmp_path, 2, 3))
+    with pytest.raises(SweepRunError) as ei:
+        run_sweep(spec, tmp_path / "o", scheduler="tcp://127.0.0.1:9", progress=False, scheduler_timeout_s=1.0)
+    msg = str(ei.value)
+    assert msg.startswith("--scheduler='tcp://127.0.0.1:9' is not allowed: cannot reach the Dask scheduler")
+    assert "\n" not in msg
