@@ -256,18 +256,19 @@ def write_outputs(spec: SweepSpec, out: Path, run: SweepRun | None, maps: bool =
 
 def main(argv: list[str]) -> int:
     """``ifoadrc sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--processes N]``; exit 2 on bad input."""
-    ap = OptionParser(prog=PROG, description=__doc__.splitlines()[0])
+    ap = OptionParser(prog=PROG, description="Robustness maps of IO/FO/IFO-ADRC over many closed-loop scenarios, "
+                                             "locally or on a Dask cluster (docs/sweeps.md).")
     ap.add_argument("spec", metavar="SPEC.yaml", help="the sweep file (see docs/sweeps.md)")
-    ap.add_argument("--out", type=path_option("--out", "dir"), required=True,
+    ap.add_argument("--out", type=path_option("--out", "dir"), required=True, metavar="DIR",
                     help="output directory (chunks kept there: the same command resumes)")
     ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="run on this Dask distributed scheduler (tcp://host:port) instead of locally")
     ap.add_argument("--processes", type=number_option("--processes", "an integer in 1..256", lambda v: 1 <= v <= 256,
                                                       integer=True),
-                    default=min(2, os.cpu_count() or 1), help="local worker processes (default: 2)")
+                    default=min(2, os.cpu_count() or 1), metavar="N", help="local worker processes (default: 2)")
     ap.add_argument("--max-scenarios", type=number_option("--max-scenarios", "an integer >= 1", lambda v: v >= 1,
                                                           integer=True),
-                    default=MAX_SCENARIOS, help=f"refuse larger sweeps (default: {MAX_SCENARIOS})")
+                    default=MAX_SCENARIOS, metavar="N", help=f"refuse larger sweeps (default: {MAX_SCENARIOS})")
     ap.add_argument("--restart", action="store_true", help="discard the chunks already in DIR")
     ap.add_argument("--no-maps", action="store_true", help="do not write the PNG maps")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
