@@ -1,6 +1,6 @@
 # Section V gain-variation experiment on the ROS stack: the LTI plant G(s) = b/(s (s + a_o))
 # (eq_53_), b = b0 = 383.635, a_o = 26.08, 8 kHz, IO/FO/IFO-ADRC with omega_o = 700 rad/s,
-# gamma = 0.75, IRID order 7, K_fp = 356, C_pd = 1559.83 (1 + 0.0199 s), unit step from rest,
+# gamma = 0.75 (FO/IFO-ESO: the accurate preset; the paper used IRID order 7), K_fp = 356, C_pd = 1559.83 (1 + 0.0199 s), unit step from rest,
 # K in {0.8, 1.0, 1.2} (paper table_1):
 #   ifoadrc experiment config/experiment_section5.yaml --out results/section5
 # Each run: a fresh lockstep stack with plant:=lti (plant node: LTIPlant; controller node: the
@@ -30,8 +30,8 @@ controller:
   omega_o: 700.0
   gamma: 0.75
   b0: 383.635
-  fo_method: irid
-  fo_order: 7
+  preset: accurate        # FO/IFO-ESO: Oustaloup 7 on [0.01, 1e4] rad/s, integral (the design);
+                          # preset: paper = the paper's IRID order 7, faithful (Section V)
 plant_params:             # b/(s^2 + a_1 s + a_0) with (a_0, a_1) = (0, a_o); the controller's nominal
   lti:                    # model lti.a/lti.b defaults to these
     a: [0.0, 26.08]

@@ -29,6 +29,6 @@ load:                     # load torque T_L, N*m (each step: the plant holds, T_
 controller:               # other controller parameters (names of `ros2 run ifoadrc_ros controller --help`)
   omega_o: 700.0
   gamma: 0.75
-  fo_method: irid
-  fo_order: 5
+  preset: accurate        # FO/IFO-ESO: Oustaloup 7 on [0.01, 1e4] rad/s, integral (the design);
+                          # preset: paper = the paper's IRID order 5, faithful (Section VI)
 plant_params: {}          # other plant parameters (`ros2 run ifoadrc_ros plant --help`)

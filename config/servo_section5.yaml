@@ -18,8 +18,8 @@
     omega_o: 700.0
     gamma: 0.75
     b0: 383.635
-    fo_method: irid
-    fo_order: 7
+    preset: accurate          # FO/IFO-ESO: Oustaloup 7 on [0.01, 1e4] rad/s, integral (the design);
+                              # preset: paper = the paper's IRID order 7, faithful (Section V)
     lti:
       a: [0.0, 26.08]         # nominal (a_0, a_1)
       b: 383.635

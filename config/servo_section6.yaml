@@ -1,4 +1,4 @@
-# ROS parameters of the Section VI speed servo (paper values) for the plant and controller nodes:
+# ROS parameters of the Section VI speed servo (paper gains; accurate observer) for the plant and controller nodes:
 #   ifoadrc stack --params-file config/servo_section6.yaml --duration 0.5
 #   ros2 run ifoadrc_ros controller --ros-args --params-file config/servo_section6.yaml
 # The node keys use wildcards, so the file also works in a namespace (--namespace NS).
@@ -17,8 +17,8 @@
     omega_o: 700.0            # rad/s
     gamma: 0.75
     b0: 0.0                   # 0: from the nominal motor (2380.9, eq_45 numerator)
-    fo_method: irid
-    fo_order: 5
+    preset: accurate          # FO/IFO-ESO: Oustaloup 7 on [0.01, 1e4] rad/s, integral (the design);
+                              # preset: paper = the paper's IRID order 5, faithful (Section VI)
     current_loop:
       bandwidth_rad_s: 5000.0
     reference:                # piecewise-constant speed reference in simulation time

@@ -9,7 +9,8 @@ Section VI speed loop (`figure_21`(b)), 8 kHz: r = K_1 n*, y = n_r = K_1 n_f, ou
 b0 = K_1 K_v C_m / (T_i J) = 2380.9 (the numerator of `eq_45`, ``plants.speed_loop_b0``), or
 per unit of 1/K_2 = 9.9 A with b0 = 23570.9 (``iq_unit="pu"``; the same loop).
 Observers: beta = (3 omega_o, 3 omega_o^2, omega_o^3), omega_o = 700 rad/s; FO/IFO: gamma = 0.75
-(n = m = 2, n gamma = 1.5), s^gamma by IRID at 8 kHz, order 5; auxiliary laws: P with K_fp = 750
+(n = m = 2, n gamma = 1.5), s^gamma by IRID at 8 kHz, order 5 in the paper (``PAPER_SECTION6_OBSERVER``;
+the builders below default to ``ACCURATE_OBSERVER``, which realizes the design); auxiliary laws: P with K_fp = 750
 (FO, IFO, `eq:CP`), PD C_pd = 2314.69(1 + 0.0185 s) (IO, `eq_13`). The gain scale K multiplies
 K_fp and K_ip. The output is limited to +-I_max (the observer is fed the limited value).
 """
@@ -18,7 +19,7 @@ from __future__ import annotations
 from typing import Any, Callable
 
 from .controllers import ADRCConfig, CurrentLoopConfig, ServoConfig, pd_gains
-from .observers import ESOConfig
+from .observers import ESO_OUSTALOUP_BAND_RAD_S, ESOConfig
 from .plants import MOTOR_60ST_M00630C, LTIPlant, LTIPlantParams, PMSMParams, SpeedLoopScaling, speed_loop_b0
 from .simulation import ProfileLike, Scenario, Step
 from .validation import ALGORITHMS
@@ -100,10 +101,11 @@ PAPER_SECTION6_OBSERVER: dict[str, Any] = {"method": "irid", "order": 5, "fracti
 #: Oustaloup order 7 over [1e-2, 1e4] rad/s with the integral realization of ``1/s^gamma``.
 #: On the Section VI servo at K = 1 it is within 0.23 pp (FO) / 0.80 pp (IFO) of the continuous
 #: truth's overshoot and keeps integral action (|1 - y/r| <= 1.5e-6, d->y DC gain <= 3e-17).
+#: These are the defaults of ``ESOConfig`` and of the Section VI builders below.
 ACCURATE_OBSERVER: dict[str, Any] = {"method": "oustaloup", "order": 7,
-                                     "fractional_options": (("band", (0.01, 1.0e4)),),
+                                     "fractional_options": (("band", ESO_OUSTALOUP_BAND_RAD_S),),
                                      "realization": "integral"}
-#: Observer presets by name: ``accurate`` (the design) and ``paper`` (Section VI as printed).
+#: Observer presets by name: ``accurate`` (the design, the default) and ``paper`` (Section VI as printed).
 OBSERVER_PRESETS: dict[str, dict[str, Any]] = {"accurate": ACCURATE_OBSERVER, "paper": PAPER_SECTION6_OBSERVER}
 
 
@@ -117,10 +119,10 @@ def section6_adrc_config(
     b0: float | None = None,
     omega_o_rad_s: float = SECTION6["omega_o_rad_s"],
     gamma: float = SECTION6["gamma"],
-    method: str = SECTION6["method"],
-    order: int = SECTION6["order"],
-    realization: str = "faithful",
-    fractional_options: tuple[tuple[str, Any], ...] = (),
+    method: str = ACCURATE_OBSERVER["method"],
+    order: int = ACCURATE_OBSERVER["order"],
+    realization: str = ACCURATE_OBSERVER["realization"],
+    fractional_options: tuple[tuple[str, Any], ...] | None = None,
     kfp: float = SECTION6["kfp"],
     kip: float = SECTION6["kip"],
     kid_s: float = SECTION6["kid_s"],
@@ -146,7 +148,8 @@ def section6_adrc_config(
     omega_o_rad_s, gamma, method, order, realization, fractional_options
         Observer: bandwidth (rad/s), fractional order, discretization of s^r and its order, the
         realization of ``1/s^gamma`` and the discretization's options (``band``, ``window``, ...;
-        ``ESOConfig``). ``**ACCURATE_OBSERVER`` or ``**PAPER_SECTION6_OBSERVER`` set all four.
+        ``ESOConfig``; None: ``ESOConfig``'s default for the method). The defaults are
+        ``ACCURATE_OBSERVER`` (the design); ``**PAPER_SECTION6_OBSERVER`` gives the paper's IRID-5.
     kfp, kip, kid_s : float
         K_fp, K_ip and K_id (s).
     speed_loop_rate_hz : float
@@ -171,7 +174,7 @@ def section6_adrc_config(
         return ADRCConfig(eso, kp, kd, u_min=-ulim, u_max=ulim)
     eso = ESOConfig(algorithm, b0, ts, omega_o_rad_s=omega_o_rad_s, gamma=gamma, plant_order=2,
                     method=method, order=order, realization=realization,
-                    fractional_options=tuple(fractional_options))
+                    fractional_options=None if fractional_options is None else tuple(fractional_options))
     return ADRCConfig(eso, gain_scale * kfp, u_min=-ulim, u_max=ulim)
 
 

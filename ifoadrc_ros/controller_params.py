@@ -16,13 +16,15 @@ from typing import Any, Mapping
 from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
 from ifoadrc_core.controllers import ADRCController, CurrentLoopConfig, ServoConfig
 from ifoadrc_core.plants import MOTOR_60ST_M00630C, PMSMParams, SpeedLoopScaling, speed_loop_plant
-from ifoadrc_core.presets import PAPER_SCALING, SECTION6, section6_adrc_config
+from ifoadrc_core.observers import ESO_OUSTALOUP_BAND_RAD_S
+from ifoadrc_core.presets import (ACCURATE_OBSERVER, PAPER_SCALING, PAPER_SECTION5_OBSERVER, PAPER_SECTION6_OBSERVER,
+                                  SECTION6, section6_adrc_config)
 from ifoadrc_core.simulation import Piecewise
 from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
 from .parameters import Spec
 
-__all__ = ["CONTROLLER_SPECS", "servo_config", "controller_config", "nominal_motor", "stability_reason",
+__all__ = ["CONTROLLER_SPECS", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options", "servo_config", "controller_config", "nominal_motor", "stability_reason",
            "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 _M = MOTOR_60ST_M00630C
@@ -39,6 +41,61 @@ _MOTOR_FIELDS = (  # nominal model of the controller (read-only: the current loo
     ("rated_speed_rpm", "rated speed (|speed_ref| limit)", "r/min", 1.0, 1e6),
     ("current_limit_A", "current limit |i_dq*|", "A", 1e-6, 1e5),
 )
+
+#: Value of a string parameter of :data:`PRESET_PARAMETERS` that takes the preset's value.
+FROM_PRESET = "preset"
+#: Observer presets of the node: ``accurate`` (``presets.ACCURATE_OBSERVER``, the discretization that
+#: realizes the design; the default) and ``paper`` (the paper's IRID: order 5 for plant=pmsm,
+#: ``PAPER_SECTION6_OBSERVER``, order 7 for plant=lti, ``PAPER_SECTION5_OBSERVER``).
+PRESETS = ("accurate", "paper")
+#: The parameters a preset sets when they are left at their "from the preset" value
+#: (``preset`` for strings, 0 for numbers); an explicit value wins over the preset.
+PRESET_PARAMETERS = ("fo_method", "fo_order", "fo_realization", "fo_band_low_rad_s", "fo_band_high_rad_s")
+
+
+def _preset_values(preset: str, plant: str) -> dict[str, Any]:
+    """The values ``preset`` gives the parameters of :data:`PRESET_PARAMETERS`."""
+    obs = ACCURATE_OBSERVER if preset == "accurate" else (
+        PAPER_SECTION5_OBSERVER if plant == "lti" else PAPER_SECTION6_OBSERVER)
+    lo, hi = dict(obs["fractional_options"]).get("band", ESO_OUSTALOUP_BAND_RAD_S)
+    return {"fo_method": obs["method"], "fo_order": obs["order"], "fo_realization": obs["realization"],
+            "fo_band_low_rad_s": lo, "fo_band_high_rad_s": hi}
+
+
+def observer_options(v: Mapping[str, Any]) -> dict[str, Any]:
+    """The FO/IFO-ESO discretization the parameter values select.
+
+    Each parameter of :data:`PRESET_PARAMETERS` left at its "from the preset" value (``preset``,
+    0) takes the value of the ``preset`` parameter; an explicit value wins, at start-up and when
+    ``preset`` is changed live. ``fo_irid_window`` (0: Chen's 200 samples) is never set by a preset.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+
+    Returns
+    -------
+    dict
+        ``method``, ``order``, ``realization`` and ``fractional_options`` for
+        ``presets.section6_adrc_config`` (the Oustaloup band, the IRID window).
+    """
+    p = _preset_values(v["preset"], v["plant"])
+    got = {k: (p[k] if v[k] in (FROM_PRESET, 0, 0.0) else v[k]) for k in PRESET_PARAMETERS}
+    method = got["fo_method"]
+    if method == "oustaloup":
+        lo, hi = float(got["fo_band_low_rad_s"]), float(got["fo_band_high_rad_s"])
+        if not lo < hi:
+            raise ValueError(f"fo_band_low_rad_s={lo!r} is out of range: the Oustaloup band needs "
+                             f"fo_band_low_rad_s < fo_band_high_rad_s = {hi!r} rad/s")
+        opts: tuple = (("band", (lo, hi)),)
+    elif method == "irid" and int(v["fo_irid_window"]):
+        opts = (("window", int(v["fo_irid_window"])),)
+    else:
+        opts = ()
+    return {"method": method, "order": int(got["fo_order"]), "realization": got["fo_realization"],
+            "fractional_options": opts}
+
 
 CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("plant", "pmsm", "plant the controller is configured for: PMSM servo (speed + current loop) or the "
@@ -68,8 +125,22 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
                      "(ifo); not used by io"),
     Spec("b0", 0.0, "nominal gain b0 of the speed loop; 0 = from the nominal motor (eq_45 numerator)",
          "1/(A*s^2) per unit speed", 0.0, 1e12),
-    Spec("fo_method", SECTION6["method"], "discretization of s^r", choices=("irid", "oustaloup", "gl")),
-    Spec("fo_order", SECTION6["order"], "order of the s^r discretization", "", 2, 12),
+    Spec("preset", "accurate", "FO/IFO-ESO discretization: accurate (Oustaloup 7 on [0.01, 1e4] rad/s, integral "
+         "realization: realizes the design) or paper (the paper's IRID, faithful: order 5 for plant=pmsm as in "
+         "Section VI, 7 for plant=lti as in Section V); it sets fo_method, fo_order, fo_realization, fo_band_* "
+         "where they are left at preset/0, an explicit value wins", choices=PRESETS),
+    Spec("fo_method", FROM_PRESET, "discretization of s^r (preset: the preset's)",
+         choices=(FROM_PRESET, "irid", "oustaloup", "gl")),
+    Spec("fo_order", 0, "order of the s^r discretization (0: the preset's)", "", 0, 12,
+         constraints="2..12 or 0"),
+    Spec("fo_realization", FROM_PRESET, "realization of 1/s^gamma: faithful (direct fit, finite DC gain, as in the "
+         "paper) or integral ((1/s) s^(1-gamma), keeps integral action); preset: the preset's",
+         choices=(FROM_PRESET, "faithful", "integral")),
+    Spec("fo_band_low_rad_s", 0.0, "lower edge w_b of the Oustaloup band (fo_method oustaloup; 0: the preset's)",
+         "rad/s", 0.0, 1e9),
+    Spec("fo_band_high_rad_s", 0.0, "upper edge w_h of the Oustaloup band (fo_method oustaloup; 0: the preset's)",
+         "rad/s", 0.0, 1e9),
+    Spec("fo_irid_window", 0, "IRID window in samples (fo_method irid; 0: Chen's 200)", "", 0, 100000),
     Spec("current_loop.bandwidth_rad_s", 5000.0, "current-loop bandwidth alpha (k_p = alpha L, k_i = alpha R)",
          "rad/s", 1.0, 1e7),
     Spec("current_loop.kp_d", 0.0, "explicit d-axis proportional gain (0 = from the bandwidth)", "V/A", 0.0, 1e6),
@@ -147,7 +218,7 @@ def servo_config(v: Mapping[str, Any]) -> ServoConfig:
     adrc = section6_adrc_config(
         alg, float(v["gain_scale"]), motor=motor, scaling=scaling, iq_unit=v["iq_unit"],
         b0=float(v["b0"]) or None, omega_o_rad_s=float(v["omega_o"]), gamma=float(v["gamma"]),
-        method=v["fo_method"], order=int(v["fo_order"]), kfp=kfp, kip=float(v["io.kp"]),
+        **observer_options(v), kfp=kfp, kip=float(v["io.kp"]),
         kid_s=float(v["io.kd"]), speed_loop_rate_hz=speed_rate, current_limit_A=ilim)
     gains = {f"{k}_V_per_A" + ("_s" if k.startswith("ki") else ""): float(v[f"current_loop.{k}"]) or None
              for k in ("kp_d", "ki_d", "kp_q", "ki_q")}
@@ -180,7 +251,7 @@ def lti_adrc_config(v: Mapping[str, Any]):
     alg = v["algorithm"]
     return section6_adrc_config(
         alg, float(v["gain_scale"]), b0=float(v["b0"]) or float(v["lti.b"]), omega_o_rad_s=float(v["omega_o"]),
-        gamma=float(v["gamma"]), method=v["fo_method"], order=int(v["fo_order"]),
+        gamma=float(v["gamma"]), **observer_options(v),
         kfp=float(v["ifo.kp"] if alg == "ifo" else v["fo.kp"]), kip=float(v["io.kp"]), kid_s=float(v["io.kd"]),
         speed_loop_rate_hz=float(v["rate_hz"]), current_limit_A=math.inf)
 

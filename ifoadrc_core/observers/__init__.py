@@ -32,9 +32,10 @@ Realization (how the laws become one discrete state space)
 
 Measurements of this realization and the alternatives that were rejected: ``docs/design.md``.
 """
-from ._config import KINDS, REALIZATIONS, ESOConfig, binomial_gains
+from ._config import ESO_OUSTALOUP_BAND_RAD_S, KINDS, REALIZATIONS, ESOConfig, binomial_gains
 from ._eso import DiscreteESO, add_eso, continuous_freqresp, fractional_ss, integer_ss, make_observer
 from ._network import LinearNetwork, Structured
 
 __all__ = ["ESOConfig", "make_observer", "DiscreteESO", "binomial_gains", "continuous_freqresp", "KINDS",
-           "REALIZATIONS", "LinearNetwork", "Structured", "add_eso", "fractional_ss", "integer_ss"]
+           "REALIZATIONS", "LinearNetwork", "Structured", "add_eso", "fractional_ss", "integer_ss",
+           "ESO_OUSTALOUP_BAND_RAD_S"]

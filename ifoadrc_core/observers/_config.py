@@ -14,14 +14,14 @@ only. Bandwidth gains (Theorem ``th_IFO-ESO``): ``beta_i = C(n+1, i) omega_o^i``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ..fractional import METHODS as FRACTIONAL_METHODS
 from ..fractional import ORDER_RANGE
 from ..validation import ALGORITHMS, check_choice, check_int, check_real
 
-__all__ = ["ESOConfig", "KINDS", "REALIZATIONS", "binomial_gains"]
+__all__ = ["ESOConfig", "KINDS", "REALIZATIONS", "binomial_gains", "ESO_OUSTALOUP_BAND_RAD_S"]
 
 #: Observer kinds: the algorithms (``ifoadrc_core.validation.ALGORITHMS``).
 KINDS = ALGORITHMS
@@ -29,6 +29,11 @@ KINDS = ALGORITHMS
 #: gain of 1/s^gamma, as in the paper). "integral": 1/s^gamma = (1/s) * s^(1-gamma) with an exact
 #: integer integrator (pole at z = 1), so the ESO keeps integral action.
 REALIZATIONS = ("faithful", "integral")
+#: Oustaloup band (w_b, w_h) of the ESO's s^r when ``fractional_options`` is not given: fixed in
+#: rad/s (not ts-relative like ``fractional.default_oustaloup_band``) so that the observer of a
+#: loop that crosses over near 42 rad/s is the same at every sampling rate. With order 7 and
+#: ``realization="integral"`` it realizes the Section VI design (docs/library.md, "Defaults").
+ESO_OUSTALOUP_BAND_RAD_S = (0.01, 1.0e4)
 
 
 def binomial_gains(n: int, omega_o_rad_s: float) -> tuple[float, ...]:
@@ -66,8 +71,16 @@ class ESOConfig:
     observer_order : n (``n + 1`` observer states); default m; IO requires n = m.
     method, order, fractional_options : the discretization of every ``s^r``
         (``ifoadrc_core.fractional.discretize(r, ts_s, method, order, **fractional_options)``;
-        ``order`` is ignored for ``"gl"``, whose memory is an option).
-    realization : ``"faithful"`` or ``"integral"`` (see ``REALIZATIONS``; FO/IFO only).
+        ``order`` is ignored for ``"gl"``, whose memory is an option). Defaults: Oustaloup of order 7;
+        ``fractional_options=None`` means ``(("band", ESO_OUSTALOUP_BAND_RAD_S),)`` for
+        ``"oustaloup"`` and no option (the method's own defaults) otherwise; give ``()`` for
+        ``discretize``'s own Oustaloup band (0.01, 0.8 pi/ts).
+    realization : ``"faithful"`` or ``"integral"`` (see ``REALIZATIONS``; FO/IFO only; default
+        ``"integral"``, which keeps integral action).
+
+    The defaults (Oustaloup 7 on [1e-2, 1e4] rad/s, integral) are ``presets.ACCURATE_OBSERVER``:
+    the discretization that realizes the continuous-time design; the paper's IRID settings are
+    ``presets.PAPER_SECTION5_OBSERVER`` / ``PAPER_SECTION6_OBSERVER``.
     """
 
     kind: str
@@ -78,10 +91,10 @@ class ESOConfig:
     gamma: float | None = None
     plant_order: int = 2
     observer_order: int | None = None
-    method: str = "irid"
+    method: str = "oustaloup"
     order: int | None = 7
-    fractional_options: tuple[tuple[str, Any], ...] = field(default=())
-    realization: str = "faithful"
+    fractional_options: tuple[tuple[str, Any], ...] | None = None
+    realization: str = "integral"
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -131,6 +144,8 @@ class ESOConfig:
             s(self, "order", check_int("order", self.order, ORDER_RANGE[0], ORDER_RANGE[1],
                                        f"the IIR order must be an integer in {ORDER_RANGE[0]}..{ORDER_RANGE[1]}"))
         opts = self.fractional_options
+        if opts is None:
+            opts = (("band", ESO_OUSTALOUP_BAND_RAD_S),) if self.method == "oustaloup" else ()
         if isinstance(opts, dict):
             opts = tuple(sorted(opts.items()))
         s(self, "fractional_options", tuple((str(k), v) for k, v in opts))
