@@ -23,8 +23,17 @@ with the reference and load profiles of the file. The runs are every algorithm x
     load:                        # piecewise constant; N*m (pmsm) or the plant disturbance (lti)
       initial: 0.0
       steps: []
-    controller: {omega_o: 700.0, gamma: 0.75, fo_method: irid, fo_order: 5}   # other parameters
+    controller: {omega_o: 700.0, gamma: 0.75, preset: accurate}   # other controller parameters
     plant_params: {}             # other plant parameters
+    compare:                     # optional: columns shown beside the stack's runs
+      continuous: true           # the continuous-time design (exact fractional operators)
+      in_process:                # the same runs in-process with other controller parameters
+        - {label: paper, controller: {preset: paper}}
+
+``compare.continuous`` needs a single reference step from rest and no load steps (the design
+is a step response); ``compare.in_process`` labels are names (letters, digits, ``_``, ``-``),
+unique, and their ``controller`` entries obey the rules of ``controller`` (they replace its
+entries for that column).
 
 ``controller`` and ``plant_params`` hold ROS parameter names of the nodes (``ifoadrc_ros``
 checks them against the nodes' declarations). Every problem raises :class:`ProtocolError` with
@@ -42,7 +51,7 @@ import yaml
 from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.validation import ALGORITHMS
 
-__all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "load_protocol",
+__all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "Variant", "CompareSpec", "load_protocol",
            "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS"]
 
 PLANTS = ("pmsm", "lti")
@@ -54,7 +63,9 @@ DEFAULT_GAINS: dict[str, dict[str, dict[str, float]]] = {
 _DEFAULT_RATE = {"pmsm": 16000.0, "lti": 8000.0}
 _REFERENCE_UNIT = {"pmsm": "r/min", "lti": "units of y"}
 _FIELDS = ("name", "description", "plant", "rate_hz", "duration_s", "algorithms", "gain_scales", "gains",
-           "reference", "load", "controller", "plant_params")
+           "reference", "load", "controller", "plant_params", "compare")
+#: labels a ``compare.in_process`` column may not take (the experiment's own columns)
+_COLUMN_LABELS = ("stack", "in_process", "continuous", "design")
 _RESERVED = ("algorithm", "gain_scale", "io.kp", "io.kd", "fo.kp", "ifo.kp", "plant", "rate_hz")
 _PLANT_RESERVED = ("plant", "load_torque_N_m", "lti.disturbance", "duration_s", "hold_at_s", "paused", "timing",
                    "rate_hz")
@@ -112,6 +123,41 @@ class ProfileSpec:
             if t_s >= s.t_s:
                 value = s.value
         return value
+
+
+@dataclass(frozen=True)
+class Variant:
+    """An in-process comparison column: the protocol's runs with other controller parameters.
+
+    Parameters
+    ----------
+    label : str
+        Column name (letters, digits, ``_``, ``-``).
+    controller : Mapping[str, Any]
+        Controller parameters (dotted names) replacing the protocol's ``controller`` entries.
+    """
+
+    label: str
+    controller: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CompareSpec:
+    """The ``compare`` section: columns beside the stack's runs.
+
+    Parameters
+    ----------
+    continuous : bool
+        Add the continuous-time design (exactly fractional loop, Laplace inversion).
+    in_process : tuple of Variant
+        In-process columns with other controller parameters.
+    """
+
+    continuous: bool = False
+    in_process: tuple[Variant, ...] = ()
+
+    def __bool__(self) -> bool:
+        return self.continuous or bool(self.in_process)
 
 
 @dataclass(frozen=True)
@@ -179,6 +225,8 @@ class Protocol:
         Reference (r/min or units of y) and load (N*m or the plant disturbance) profiles.
     controller, plant_params : Mapping[str, Any]
         Further ROS parameters of the controller and plant nodes (dotted names).
+    compare : CompareSpec
+        Comparison columns (continuous design, in-process variants).
     source : str
         The file the protocol came from.
     """
@@ -196,6 +244,7 @@ class Protocol:
     plant_params: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
     source: str = "<protocol>"
+    compare: CompareSpec = CompareSpec()
 
     @property
     def reference_unit(self) -> str:
@@ -224,7 +273,10 @@ class Protocol:
                 "duration_s": self.duration_s, "algorithms": list(self.algorithms),
                 "gain_scales": list(self.gain_scales), "gains": {a: dict(g) for a, g in self.gains.items()},
                 "reference": prof(self.reference), "load": prof(self.load), "controller": dict(self.controller),
-                "plant_params": dict(self.plant_params), "source": self.source}
+                "plant_params": dict(self.plant_params), "source": self.source,
+                "compare": {"continuous": self.compare.continuous,
+                            "in_process": [{"label": v.label, "controller": dict(v.controller)}
+                                           for v in self.compare.in_process]}}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -358,11 +410,7 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
     _flatten("", c.mapping("controller", d.get("controller")), controller)
     plant_params: dict[str, Any] = {}
     _flatten("", c.mapping("plant_params", d.get("plant_params")), plant_params)
-    for name in controller:
-        if name in _RESERVED or name.startswith("reference."):
-            raise ProtocolError(f"{source}: controller.{name} is not allowed here: the algorithm and gains come "
-                                "from algorithms, gain_scales and gains, the reference from reference, the plant "
-                                "and rate from plant and rate_hz")
+    _check_controller(source, "controller", controller)
     for name in plant_params:
         if name in _PLANT_RESERVED:
             raise ProtocolError(f"{source}: plant_params.{name} is not allowed here: the experiment sets it "
@@ -380,9 +428,51 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
     desc = d.get("description", "")
     if not isinstance(desc, str):
         c.fail("description", desc, "expected a string")
+    compare = _compare(c, d.get("compare"), reference, load)
     return Protocol(name=name, plant=plant, rate_hz=rate, duration_s=duration, algorithms=tuple(algs),
                     gain_scales=tuple(scales), gains=gains, reference=reference, load=load,
-                    controller=controller, plant_params=plant_params, description=desc.strip(), source=source)
+                    controller=controller, plant_params=plant_params, description=desc.strip(), source=source,
+                    compare=compare)
+
+
+def _check_controller(source: str, where: str, controller: Mapping[str, Any]) -> None:
+    for name in controller:
+        if name in _RESERVED or name.startswith("reference."):
+            raise ProtocolError(f"{source}: {where}.{name} is not allowed here: the algorithm and gains come "
+                                "from algorithms, gain_scales and gains, the reference from reference, the plant "
+                                "and rate from plant and rate_hz")
+
+
+def _compare(c: _Checker, raw: Any, reference: ProfileSpec, load: ProfileSpec) -> CompareSpec:
+    d = c.mapping("compare", raw, ("continuous", "in_process"))
+    cont = d.get("continuous", False)
+    if not isinstance(cont, bool):
+        c.fail("compare.continuous", cont, "expected true or false")
+    if cont and (len(reference.steps) != 1 or reference.initial != 0.0 or load.steps or load.initial != 0.0):
+        raise ProtocolError(f"{c.source}: compare.continuous=true is not allowed with this reference/load: the "
+                            "continuous design is a step response from rest (reference.initial 0, one reference "
+                            "step, no load)")
+    raw_v = d.get("in_process", [])
+    if raw_v is None:
+        raw_v = []
+    if not isinstance(raw_v, list):
+        c.fail("compare.in_process", raw_v, "expected a list of {label: ..., controller: {...}}")
+    variants: list[Variant] = []
+    for i, v in enumerate(raw_v):
+        p = f"compare.in_process[{i}]"
+        v = c.mapping(p, v, ("label", "controller"))
+        label = v.get("label")
+        if (not isinstance(label, str) or not label or label in _COLUMN_LABELS
+                or not all(ch.isalnum() or ch in "_-" for ch in label)):
+            c.fail(f"{p}.label", label, "expected a name of letters, digits, _ and - other than "
+                                        + ", ".join(_COLUMN_LABELS))
+        if any(x.label == label for x in variants):
+            c.fail(f"{p}.label", label, "each label at most once")
+        ctrl: dict[str, Any] = {}
+        _flatten("", c.mapping(f"{p}.controller", v.get("controller")), ctrl)
+        _check_controller(c.source, f"{p}.controller", ctrl)
+        variants.append(Variant(label, ctrl))
+    return CompareSpec(cont, tuple(variants))
 
 
 def load_protocol(path: Path | str) -> Protocol:

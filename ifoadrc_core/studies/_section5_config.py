@@ -133,7 +133,7 @@ def controller_config(cfg: Section5Config, alg: str, gain_scale: float, method: 
     """
     eso = ESOConfig(kind=alg, b0=cfg.b0, ts_s=cfg.ts_s, omega_o_rad_s=cfg.omega_o_rad_s,
                     gamma=None if alg == "io" else cfg.gamma, plant_order=2, method=method, order=cfg.order,
-                    realization="faithful" if alg == "io" else realization)
+                    fractional_options=(), realization="faithful" if alg == "io" else realization)
     if alg == "io":
         kp, kd = pd_gains(gain_scale * cfg.kip, cfg.kid_s)
     else:

@@ -30,7 +30,18 @@ from ..controllers import CurrentLoopConfig, current_loop_bandwidth, current_loo
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, overshoot_fluctuation, render_csv, \
     render_markdown, step_metrics, step_row
 from ..plants import MOTOR_60ST_M00630C, MOTOR_SOURCES, speed_loop_b0, speed_loop_plant
-from ..presets import PAPER_SCALING, PAPER_SPEED_LOOP_PLANT, SECTION6, section6_scenario
+from ..presets import PAPER_SCALING, PAPER_SECTION6_OBSERVER, PAPER_SPEED_LOOP_PLANT, SECTION6
+from ..presets import section6_scenario as _section6_scenario
+
+#: The paper's discretization of s^gamma in Section VI (IRID order 5); the study's runs pass their
+#: own realization (faithful as printed, integral as the variant).
+_PAPER_DISCRETIZATION = {k: v for k, v in PAPER_SECTION6_OBSERVER.items() if k != "realization"}
+
+
+def section6_scenario(*args: Any, **kw: Any):
+    """``presets.section6_scenario`` with the paper's IRID-5 observer: the table_1/table_2
+    reproductions keep the paper's configuration (the presets default to the accurate one)."""
+    return _section6_scenario(*args, **{**_PAPER_DISCRETIZATION, "realization": "faithful", **kw})
 from ..simulation import Step, identify_speed_loop_plant, run_batch
 from . import _section6_figures as fig
 from ..validation import ALGORITHMS, OptionParser, path_option

@@ -10,7 +10,7 @@ import pytest
 from ifoadrc_core.controllers import ADRCConfig, ADRCController, BatchADRC, pd_gains
 from ifoadrc_core.observers import ESOConfig, make_observer
 from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams, zoh_matrices
-from ifoadrc_core.presets import section5_plant
+from ifoadrc_core.presets import ACCURATE_OBSERVER, section5_plant
 from tolerances import functional_solve_tol, spectral_radius_tol
 
 TS = 1.0 / 8000.0
@@ -20,7 +20,10 @@ KFP = 356.0
 
 
 def eso(kind="ifo", **kw):
-    base = dict(kind=kind, b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=None if kind == "io" else G)
+    # pinned: the paper's Section V observer (IRID 7, faithful; discretize's own Oustaloup band when
+    # a test asks for Oustaloup), not the ESOConfig defaults (tested in test_defaults.py)
+    base = dict(kind=kind, b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=None if kind == "io" else G,
+                method="irid", realization="faithful", fractional_options=())
     base.update(kw)
     return ESOConfig(**base)
 
@@ -424,7 +427,7 @@ def test_from_dict_flat_and_nested():
     flat = ADRCConfig.from_dict(dict(kind="ifo", b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=G, kp=KFP))
     nested = ADRCConfig.from_dict(dict(eso=dict(kind="ifo", b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=G),
                                        kp=KFP))
-    assert flat == nested == paper_cfg("ifo")
+    assert flat == nested == paper_cfg("ifo", **ACCURATE_OBSERVER)  # the ESOConfig defaults
     assert flat.ts_s == TS and flat.kind == "ifo"
     with pytest.raises(ValueError, match="not a parameter"):
         ADRCConfig.from_dict(dict(kind="ifo", b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=G, kp=KFP, foo=1))

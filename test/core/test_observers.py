@@ -17,7 +17,10 @@ A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
 
 
 def cfg(kind="ifo", **kw):
-    base = dict(kind=kind, b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=None if kind == "io" else G)
+    # pinned: the configuration these unit tests were built on (IRID, faithful, discretize's own
+    # Oustaloup band), not the ESOConfig defaults (tested in test_defaults.py)
+    base = dict(kind=kind, b0=B0, ts_s=TS, omega_o_rad_s=WO, gamma=None if kind == "io" else G,
+                method="irid", realization="faithful", fractional_options=())
     base.update(kw)
     return ESOConfig(**base)
 

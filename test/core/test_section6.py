@@ -7,10 +7,12 @@ from scipy import signal
 
 from ifoadrc_core.controllers import ADRCController
 from ifoadrc_core.plants import speed_loop_b0, speed_loop_plant
-from ifoadrc_core.presets import section6_adrc_config, section6_scenario
+from ifoadrc_core.presets import ACCURATE_OBSERVER, PAPER_SECTION6_OBSERVER, section6_adrc_config, section6_scenario
 from ifoadrc_core.simulation import ScheduledChange, Step, run_scenario
 
 ALGS = ("io", "fo", "ifo")
+#: the paper's IRID-5 discretization without its realization (the tests below choose it)
+IRID5 = {k: v for k, v in PAPER_SECTION6_OBSERVER.items() if k != "realization"}
 
 
 def linear_prediction(adrc_cfg, r, n):
@@ -43,7 +45,9 @@ def test_engine_equals_the_linear_discrete_loop_with_an_ideal_current_loop(alg):
 
 @pytest.mark.parametrize("alg", ALGS)
 def test_speed_tracking_and_load_rejection(alg):
-    kw = {} if alg == "io" else {"realization": "integral"}
+    # IRID-5 with the integral realization: tracks within 5 r/min by 0.4 s (the accurate default
+    # creeps like the design, 0.8 % at 0.6 s: see test_defaults.py)
+    kw = {} if alg == "io" else {**IRID5, "realization": "integral"}
     sc = section6_scenario(alg, 1.0, duration_s=0.8, load_torque_N_m=Step(0.45, 0.0, 0.3), **kw)
     tr = run_scenario(sc)
     t, n = tr.t_s, tr.speed_rpm
@@ -58,7 +62,7 @@ def test_speed_tracking_and_load_rejection(alg):
 @pytest.mark.parametrize("alg", ("fo", "ifo"))
 def test_paper_faithful_fractional_observers_track_with_a_finite_dc_gain_error(alg):
     """1/s^gamma by IRID has a finite DC gain: the loop settles, but off the reference."""
-    tr = run_scenario(section6_scenario(alg, 1.0, duration_s=0.5))
+    tr = run_scenario(section6_scenario(alg, 1.0, duration_s=0.5, **PAPER_SECTION6_OBSERVER))
     tail = tr.speed_rpm[-800:]
     assert np.ptp(tail) < 2.0                      # settled
     assert 700.0 < np.mean(tail) < 990.0           # but with a steady-state error
@@ -78,8 +82,12 @@ def test_gain_scale_and_paper_parameters():
     io = section6_adrc_config("io", 1.4)
     assert io.kp == pytest.approx(1.4 * 2314.69) and io.kd[0] == pytest.approx(1.4 * 2314.69 * 0.0185)
     assert io.eso.omega_o_rad_s == 700.0 and io.ts_s == 1 / 8000
-    ifo = section6_adrc_config("ifo", 0.6)
+    ifo = section6_adrc_config("ifo", 0.6, **PAPER_SECTION6_OBSERVER)
     assert ifo.kp == pytest.approx(0.6 * 750) and ifo.eso.gamma == 0.75 and ifo.eso.order == 5
+    assert (ifo.eso.method, ifo.eso.realization) == ("irid", "faithful")
+    default = section6_adrc_config("ifo", 0.6).eso  # the accurate observer by default
+    assert {"method": default.method, "order": default.order, "fractional_options": default.fractional_options,
+            "realization": default.realization} == ACCURATE_OBSERVER
     assert ifo.u_max == pytest.approx(6.3639610306789285)
     with pytest.raises(ValueError, match="algorithm='pid' is out of range"):
         section6_adrc_config("pid")
@@ -88,7 +96,7 @@ def test_gain_scale_and_paper_parameters():
 def test_live_algorithm_switch_through_the_servo():
     base = section6_scenario("io", 1.0, duration_s=0.6)
     sc = base.with_(changes=(ScheduledChange(0.3, "controller", {"kind": "fo", "gamma": 0.75, "kp": 750.0,
-                                                                  "order": 5, "realization": "integral"}),))
+                                                                  **IRID5, "realization": "integral"}),))
     tr = run_scenario(sc)
     k = int(round(0.3 / 62.5e-6))
     di = np.abs(np.diff(tr.i_q_ref_A[k - 4:k + 40]))

@@ -6,7 +6,7 @@ import pytest
 
 from ifoadrc_core.controllers import CurrentLoopConfig, ServoConfig, SpeedServo, check_rates
 from ifoadrc_core.plants import MOTOR_60ST_M00630C, PMSM, CurrentCommand, SensorParams
-from ifoadrc_core.presets import PAPER_SPEED_LOOP_PLANT, section5_plant
+from ifoadrc_core.presets import PAPER_SECTION5_OBSERVER, PAPER_SPEED_LOOP_PLANT, section5_plant
 from ifoadrc_core.simulation import (Piecewise, Ramp, Scenario, ScheduledChange, Step, identify_speed_loop_plant,
                                      run_batch, run_scenario, simulate)
 
@@ -187,7 +187,7 @@ def section5_pair(kind="ifo"):
     from ifoadrc_core.observers import ESOConfig
     from ifoadrc_core.plants import LTIPlantTick
 
-    eso = ESOConfig(kind, 383.635, 1 / 8000, omega_o_rad_s=700.0, gamma=0.75, order=7)
+    eso = ESOConfig(kind, 383.635, 1 / 8000, omega_o_rad_s=700.0, gamma=0.75, **PAPER_SECTION5_OBSERVER)
     return LTIPlantTick(section5_plant()), ADRCServo(ADRCConfig(eso, 356.0))
 
 
