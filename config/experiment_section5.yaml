@@ -36,3 +36,7 @@ plant_params:             # b/(s^2 + a_1 s + a_0) with (a_0, a_1) = (0, a_o); th
   lti:                    # model lti.a/lti.b defaults to these
     a: [0.0, 26.08]
     b: 383.635
+compare:                  # columns beside the runs (tables design_vs_realization.md, figures compare_<alg>.png)
+  continuous: true        # the continuous-time design: exact fractional operators (Laplace inversion)
+  in_process:             # the same runs in-process with the paper's observer
+    - {label: paper, controller: {preset: paper}}

@@ -32,3 +32,7 @@ controller:               # other controller parameters (names of `ros2 run ifoa
   preset: accurate        # FO/IFO-ESO: Oustaloup 7 on [0.01, 1e4] rad/s, integral (the design);
                           # preset: paper = the paper's IRID order 5, faithful (Section VI)
 plant_params: {}          # other plant parameters (`ros2 run ifoadrc_ros plant --help`)
+compare:                  # columns beside the runs (tables design_vs_realization.md, figures compare_<alg>.png)
+  continuous: true        # the continuous-time design: exact fractional operators (Laplace inversion)
+  in_process:             # the same runs in-process with the paper's observer
+    - {label: paper, controller: {preset: paper}}

@@ -135,7 +135,7 @@ def continuous_column(protocol: Protocol, runs: list[RunSpec],
     for run in runs:
         status("continuous design")
         t, y = continuous_trace(protocol, run)
-        m = step_metrics(t, y, reference=step.value, t_step_s=step.t_s, y0=0.0)
+        m = step_metrics(t, y / step.value, reference=1.0, t_step_s=step.t_s, y0=0.0)  # per unit, as the scores
         rows[run.name] = step_row(run.algorithm, run.gain_scale, m)
         traces[run.name] = (t, y)
     return rows, traces

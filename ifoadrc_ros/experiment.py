@@ -37,6 +37,7 @@ from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_out
 from ifoadrc_core.validation import OptionParser, number_option, path_option
 from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
 
+from . import _experiment_compare as C
 from ._experiment_twin import controller_start_values, plant_start_values, twin_run
 from .plant_params import PLANT_SPECS
 
@@ -184,6 +185,8 @@ def main(argv: list[str]) -> int:
         if protocol.plant == "pmsm":
             controller_start_values(protocol)
             plant_start_values(protocol)
+        for variant in protocol.compare.in_process:
+            controller_start_values(C.variant_protocol(protocol, variant))
     except (ProtocolError, ValueError) as exc:
         print(f"ifoadrc experiment: {exc}", file=sys.stderr)
         return 2
@@ -263,6 +266,8 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
     finally:
         if session is not None:
             session.close()
+    main_scores = twin_scores if args.in_process else stack_scores
+    compare_text, compare_data = _compare(protocol, runs, out, main_scores, names, args, progress)
     wall = time.monotonic() - t_start
     annotate = {src: {"run": name} for src, name in names.items()}
     twin_res = write_outputs(out, twin_scores, figures=not args.no_figures, stem="in_process",
@@ -272,7 +277,11 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
             f"reference {protocol.reference.initial:g} -> "
             + ", ".join(f"{s.value:g} at {s.t_s:g} s" for s in protocol.reference.steps)
             + f" {protocol.reference_unit}; wall time {wall:.1f} s.\n"]
+    if compare_text:
+        text.append("## Design vs realization\n\n" + compare_text)
     extra: dict[str, Any] = {"protocol": protocol.as_dict(), "wall_time_s": wall, "failures": failures}
+    if compare_data:
+        extra["comparison_columns"] = compare_data
     if args.in_process:
         text.append(markdown_tables(twin_scores, "In-process engine"))
         extra["mode"] = "in-process"
@@ -298,6 +307,47 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
     print(summary)
     progress.line(f"done in {wall:.1f} s -> {out}" + (f" ({len(failures)} failed)" if failures else ""))
     return code
+
+
+def _describe(protocol: Protocol, controller: dict[str, Any]) -> str:
+    """A few words on a column's controller: its preset and the parameters it changes."""
+    preset = controller.get("preset", protocol.controller.get("preset", "accurate"))
+    what = {"accurate": "the accurate observer (Oustaloup 7, integral; the default)",
+            "paper": "the paper's IRID observer (faithful; order 5 in Section VI)"}.get(preset, f"preset {preset}")
+    others = ", ".join(f"{k}={v}" for k, v in controller.items() if k != "preset")
+    return what + (f" and {others}" if others else "")
+
+
+def _compare(protocol: Protocol, runs: list, out: Path, main_scores: Scores, names: dict[str, str],
+             args: argparse.Namespace, progress: _Progress) -> tuple[str, dict[str, Any]]:
+    """The ``compare`` columns beside the main one: tables, figures, two sentences (empty without ``compare``)."""
+    if not protocol.compare:
+        return "", {}
+    main_label = "in_process" if args.in_process else "stack"
+    columns: dict[str, dict] = {}
+    traces: dict[str, dict] = {}
+    described: dict[str, str] = {}
+    t0 = time.monotonic()
+    if protocol.compare.continuous:
+        progress.current = "compare"
+        columns[C.CONTINUOUS], traces[C.CONTINUOUS] = C.continuous_column(protocol, runs, progress.status)
+        described[C.CONTINUOUS] = ("is the continuous-time design (exact fractional operators, ideal current "
+                                   "loop, no current limit)")
+    columns[main_label], traces[main_label] = C.columns_from_scores(main_scores, names)
+    described[main_label] = ("is the ROS lockstep stack" if main_label == "stack" else "is the in-process engine") \
+        + " with " + _describe(protocol, {})
+    for v in protocol.compare.in_process:
+        scores, vnames = C.variant_scores(protocol, runs, v, progress.status)
+        columns[v.label], traces[v.label] = C.columns_from_scores(scores, vnames)
+        described[v.label] = "is the in-process engine with " + _describe(protocol, dict(v.controller))
+    md, data = C.comparison_tables(runs, columns)
+    sentences = C.summary_sentences(list(columns), described)
+    figures = [] if args.no_figures else C.plot_comparison(out, runs, traces, protocol.reference_unit)
+    text = sentences + "\n\n" + md + "".join(f"\nFigure: {p.name}" for p in figures) + ("\n" if figures else "")
+    (out / "design_vs_realization.md").write_text(text)
+    data.update({"columns": list(columns), "described": described, "summary": sentences,
+                 "wall_time_s": time.monotonic() - t0})
+    return text, data
 
 
 def _cost_summary(costs: list[dict[str, Any]]) -> dict[str, float]:
