@@ -193,14 +193,13 @@ def comparison_tables(runs: list[RunSpec], columns: dict[str, dict[str, dict]]) 
 
 def summary_sentences(labels: list[str], described: dict[str, str]) -> str:
     """Two sentences on what the comparison shows (``described``: label -> what the column is)."""
-    parts = [f"'{lab}' {described[lab]}" for lab in labels if lab in described]
-    return ("Each row is one algorithm at one gain scale K, and the columns are the same step response from "
-            + "; ".join(parts) + ". " + f"The closer a column is to '{CONTINUOUS}', the more faithfully that "
-            "discretization realizes the designed controller, and the overshoot fluctuation over K is the "
-            "paper's measure of robustness to the gain (table_2).") if CONTINUOUS in labels else (
-        "Each row is one algorithm at one gain scale K, and the columns are the same step response from "
-        + "; ".join(parts) + ". The overshoot fluctuation over K is the paper's measure of robustness to the gain "
-        "(table_2).")
+    cols = "; ".join(f"'{lab}' = {described[lab]}" for lab in labels if lab in described)
+    first = f"Each row is one algorithm at one gain scale K and each column the same step response from: {cols}."
+    if CONTINUOUS in labels:
+        return (first + f" The closer a column is to '{CONTINUOUS}', the more faithfully that discretization "
+                "realizes the designed controller; the overshoot fluctuation (max - min over K) is the paper's "
+                "measure of robustness to the gain (table_2).")
+    return first + " The overshoot fluctuation (max - min over K) is the paper's measure of robustness to the gain."
 
 
 def plot_comparison(outdir: Path, runs: list[RunSpec], traces: dict[str, dict[str, tuple]], unit: str) -> list[Path]:

@@ -14,8 +14,11 @@ t = 0, load steps are applied by holding the plant at their times, and the bag i
 DIR receives ``bags/<run>/`` (rosbag2 MCAP), ``logs/<run>/`` (node logs, startup parameters),
 ``table.md``/``.csv``, ``overshoot_fluctuation.md``/``.csv``, ``segments.csv``, ``results.json``
 (``table`` and ``overshoot_fluctuation`` as in the studies, plus the protocol, per-run costs,
-the in-process comparison), ``step_<n>_<alg>.png``, the same files prefixed ``in_process_`` for
-the twin, ``comparison.md`` and ``summary.md`` (what is printed).
+the in-process comparison, ``comparison_columns``), ``step_<n>_<alg>.png``, the same files prefixed
+``in_process_`` for the twin, ``comparison.md`` and ``summary.md`` (what is printed). With a
+``compare`` section (``ifoadrc_ros.protocol``; ``_experiment_compare``) the summary starts with the
+columns side by side (continuous design, this run, in-process variants such as the paper's
+observer), also in ``design_vs_realization.md``, and ``compare_<alg>.png`` overlays them.
 
 ``--in-process`` runs only the twin (no ROS graph; the Section V LTI protocol needs it because
 the plant node hosts the PMSM only). Exit codes: 0 all runs scored and equal to the twin within
@@ -331,15 +334,15 @@ def _compare(protocol: Protocol, runs: list, out: Path, main_scores: Scores, nam
     if protocol.compare.continuous:
         progress.current = "compare"
         columns[C.CONTINUOUS], traces[C.CONTINUOUS] = C.continuous_column(protocol, runs, progress.status)
-        described[C.CONTINUOUS] = ("is the continuous-time design (exact fractional operators, ideal current "
+        described[C.CONTINUOUS] = ("the continuous-time design (exact fractional operators, ideal current "
                                    "loop, no current limit)")
     columns[main_label], traces[main_label] = C.columns_from_scores(main_scores, names)
-    described[main_label] = ("is the ROS lockstep stack" if main_label == "stack" else "is the in-process engine") \
+    described[main_label] = ("the ROS lockstep stack" if main_label == "stack" else "the in-process engine") \
         + " with " + _describe(protocol, {})
     for v in protocol.compare.in_process:
         scores, vnames = C.variant_scores(protocol, runs, v, progress.status)
         columns[v.label], traces[v.label] = C.columns_from_scores(scores, vnames)
-        described[v.label] = "is the in-process engine with " + _describe(protocol, dict(v.controller))
+        described[v.label] = "the in-process engine with " + _describe(protocol, dict(v.controller))
     md, data = C.comparison_tables(runs, columns)
     sentences = C.summary_sentences(list(columns), described)
     figures = [] if args.no_figures else C.plot_comparison(out, runs, traces, protocol.reference_unit)

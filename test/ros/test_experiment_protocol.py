@@ -27,7 +27,9 @@ def test_shipped_protocols_load():
     assert [r.name for r in p6.runs()][:2] == ["01_io_K0.6", "02_io_K1"] and len(p6.runs()) == 9
     assert p6.runs()[2].live_parameters() == {"algorithm": "io", "gain_scale": 1.4, "io.kp": 2314.69,
                                               "io.kd": 0.0185}
-    assert p6.ticks == 9760 and p6.controller["fo_order"] == 5
+    assert p6.ticks == 9760 and p6.controller["preset"] == "accurate"
+    assert p6.compare.continuous and [(v.label, dict(v.controller)) for v in p6.compare.in_process] == [
+        ("paper", {"preset": "paper"})]
     p5 = load_protocol(ROOT / "config/experiment_section5.yaml")
     assert (p5.plant, p5.rate_hz, p5.gain_scales, p5.gains["fo"]["kp"]) == ("lti", 8000.0, (0.8, 1.0, 1.2), 356.0)
 
@@ -68,6 +70,18 @@ BAD = [
     ({"controller": {"reference": {"times_s": [0.0]}}}, "x.yaml: controller.reference.times_s is not allowed here"),
     ({"plant_params": {"load_torque_N_m": 0.2}}, "x.yaml: plant_params.load_torque_N_m is not allowed here"),
     ({"speed": 3}, "x.yaml: speed is not a protocol field (allowed: name, description, plant"),
+    ({"compare": {"continuous": "yes"}}, "x.yaml: compare.continuous='yes' is not allowed: expected true or false"),
+    ({"compare": {"continuous": True}, "load": {"steps": [{"t_s": 0.1, "value": 0.1}]}},
+     "x.yaml: compare.continuous=true is not allowed with this reference/load"),
+    ({"compare": {"in_process": [{"label": "stack"}]}},
+     "x.yaml: compare.in_process[0].label='stack' is not allowed: expected a name of letters"),
+    ({"compare": {"in_process": [{"label": "a"}, {"label": "a"}]}},
+     "x.yaml: compare.in_process[1].label='a' is not allowed: each label at most once"),
+    ({"compare": {"in_process": [{"label": "a", "controller": {"gain_scale": 2.0}}]}},
+     "x.yaml: compare.in_process[0].controller.gain_scale is not allowed here"),
+    ({"compare": {"in_process": [{"label": "a", "preset": "paper"}]}},
+     "x.yaml: compare.in_process[0].preset is not a protocol field (allowed: label, controller)"),
+    ({"compare": {"paper": True}}, "x.yaml: compare.paper is not a protocol field (allowed: continuous, in_process)"),
 ]
 
 
@@ -141,7 +155,7 @@ def test_in_process_lti_protocol_matches_the_engine(tmp_path):
     from ifoadrc_core.simulation import Step, simulate
 
     proto = {"plant": "lti", "algorithms": ["ifo"], "gain_scales": [0.8, 1.2], "duration_s": 0.3,
-             "reference": {"steps": [{"t_s": 0.01, "value": 1.0}]}, "controller": {"fo_order": 7}}
+             "reference": {"steps": [{"t_s": 0.01, "value": 1.0}]}, "controller": {"preset": "paper"}}
     path = tmp_path / "s5.yaml"
     path.write_text(yaml.safe_dump(proto))
     out = tmp_path / "out"
@@ -192,3 +206,36 @@ def test_existing_bags_are_refused_without_force(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == (f"ifoadrc experiment: {tmp_path / 'out' / 'bags' / '01_io_K0.6'} exists already: choose a new "
                    "--out directory or add --force to replace it")
+
+
+def test_compare_columns_in_process_on_one_algorithm(tmp_path):
+    """``compare``: the continuous design, the protocol's controller and a variant side by side; the
+    columns are the core's own computations (continuous_rows of the Section VI truth, the twin with
+    preset paper = section6_scenario with PAPER_SECTION6_OBSERVER)."""
+    from ifoadrc_core.presets import PAPER_SECTION6_OBSERVER, section6_scenario
+    from ifoadrc_core.simulation import Step, run_scenario
+    from ifoadrc_core.metrics import step_metrics
+    from ifoadrc_core.studies._continuous import continuous_rows, section6_loop
+
+    proto = {"algorithms": ["ifo"], "gain_scales": [1.0], "duration_s": 0.21,
+             "reference": {"steps": [{"t_s": 0.01, "value": 1000.0}]},
+             "compare": {"continuous": True, "in_process": [{"label": "paper", "controller": {"preset": "paper"}}]}}
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(proto))
+    out = tmp_path / "out"
+    r = _cli(str(path), "--out", str(out), "--in-process")
+    assert r.returncode == 0, r.stderr
+    assert "## Design vs realization" in r.stdout and "'continuous' = the continuous-time design" in r.stdout
+    res = json.loads((out / "results.json").read_text())["comparison_columns"]
+    assert res["columns"] == ["continuous", "in_process", "paper"]
+    row = res["rows"][0]
+    (truth,), _ = continuous_rows({("ifo", 1.0): section6_loop("ifo", 1.0)}, 0.2)
+    assert row["overshoot_pct:continuous"] == pytest.approx(truth["overshoot_pct"], rel=1e-9)
+    sc = section6_scenario("ifo", 1.0, duration_s=0.21, **PAPER_SECTION6_OBSERVER).with_(
+        speed_ref_rpm=Step(0.01, 0.0, 1000.0))
+    tr = run_scenario(sc)
+    m = step_metrics(tr.t_s, tr.speed_rpm / 1000.0, 1.0, t_step_s=0.01)
+    assert row["overshoot_pct:paper"] == pytest.approx(m.overshoot_pct, rel=1e-6, abs=1e-9)
+    assert abs(row["overshoot_pct:in_process"] - truth["overshoot_pct"]) < 1.5  # the accurate default
+    assert set(res["overshoot_fluctuation"]) == {"continuous", "in_process", "paper"}
+    assert (out / "compare_ifo.png").stat().st_size > 1000 and (out / "design_vs_realization.md").exists()
