@@ -32,7 +32,7 @@ from ifoadrc_core.controllers import ADRCConfig, ADRCServo, pd_gains
 from ifoadrc_core.observers import ESOConfig
 from ifoadrc_core.plants import MOTOR_60ST_M00630C as MOTOR
 from ifoadrc_core.plants import LTIPlant, LTIPlantParams, LTIPlantTick
-from ifoadrc_core.presets import section6_scenario, section6_servo_config
+from ifoadrc_core.presets import PAPER_SECTION6_OBSERVER, section6_scenario, section6_servo_config
 from ifoadrc_core.simulation import ScheduledChange
 
 INERTIA = "j_kg_m2"
@@ -50,25 +50,31 @@ def _trace(tr) -> dict[str, str]:
     return _digest({"t_s": tr.t_s, **{c: tr[c] for c in tr.columns}})
 
 
+#: every trace is pinned to an explicit configuration (the paper's IRID-5 observer), not to the
+#: defaults, so that a change of the defaults does not change the fingerprints
+PAPER6 = PAPER_SECTION6_OBSERVER
+IRID5 = {k: v for k, v in PAPER6.items() if k != "realization"}
+
+
 def pmsm_scenarios() -> dict[str, dict[str, str]]:
     res: dict[str, dict[str, str]] = {}
     for alg in ("io", "fo", "ifo"):
         for k in (0.6, 1.0, 1.4):
-            res[f"section6/{alg}/K{k}"] = _trace(S.run_scenario(section6_scenario(alg, k, duration_s=0.3)))
+            res[f"section6/{alg}/K{k}"] = _trace(S.run_scenario(section6_scenario(alg, k, duration_s=0.3, **PAPER6)))
         res[f"section6-integral/{alg}"] = _trace(S.run_scenario(
-            section6_scenario(alg, 1.0, duration_s=0.2, **({} if alg == "io" else {"realization": "integral"}))))
+            section6_scenario(alg, 1.0, duration_s=0.2, **(PAPER6 if alg == "io" else {**IRID5, "realization": "integral"}))))
         res[f"section6-ideal-cl/{alg}"] = _trace(S.run_scenario(
-            section6_scenario(alg, 1.0, duration_s=0.2, ideal_current_loop=True)))
+            section6_scenario(alg, 1.0, duration_s=0.2, ideal_current_loop=True, **PAPER6)))
         changes = (
             ScheduledChange(0.15, "controller", {"omega_o_rad_s": 600.0}),
             ScheduledChange(0.25, "plant", {INERTIA: 2.0 * getattr(MOTOR, INERTIA)}),
         )
-        sc = S.Scenario(servo=section6_servo_config(alg, 1.0), duration_s=0.35,
+        sc = S.Scenario(servo=section6_servo_config(alg, 1.0, **PAPER6), duration_s=0.35,
                         speed_ref_rpm=S.Step(0.0, 0.0, 1000.0),
                         load_torque_N_m=S.Step(0.2, 0.0, 0.3), changes=changes, name=f"load+changes {alg}")
         res[f"pmsm-load-changes/{alg}"] = _trace(S.run_scenario(sc))
     # bumpless algorithm switch during a run
-    sc = S.Scenario(servo=section6_servo_config("ifo", 1.0), duration_s=0.3,
+    sc = S.Scenario(servo=section6_servo_config("ifo", 1.0, **PAPER6), duration_s=0.3,
                     changes=(ScheduledChange(0.12, "controller", {"kind": "fo"}),), name="switch ifo->fo")
     res["pmsm-switch/ifo-fo"] = _trace(S.run_scenario(sc))
     return res
@@ -81,7 +87,8 @@ def section5_scenarios() -> dict[str, dict[str, str]]:
             ts = 1.0 / 8000.0
             plant = LTIPlantTick(LTIPlant(LTIPlantParams(a=(0.0, 26.08), b=383.635, ts_s=ts)))
             eso = ESOConfig(kind=alg, b0=383.635, ts_s=ts, omega_o_rad_s=700.0,
-                            gamma=None if alg == "io" else 0.75, plant_order=2, method="irid", order=7)
+                            gamma=None if alg == "io" else 0.75, plant_order=2, method="irid", order=7,
+                            fractional_options=(), realization="faithful")
             kp, kd = pd_gains(k * 1559.83, 0.0199) if alg == "io" else (k * 356.0, ())
             servo = ADRCServo(ADRCConfig(eso=eso, kp=kp, kd=kd))
             plant.reset(), servo.reset()
@@ -96,7 +103,9 @@ def stack_runs(python: str) -> dict[str, dict[str, str]]:
         proto = Path(tmp) / "p.yaml"
         text = Path("config/experiment_section6.yaml").read_text()
         text = text.replace("duration_s: 0.61", "duration_s: 0.31").replace(
-            "steps: []", "steps: [{t_s: 0.2, value: 0.3}]")
+            "steps: []", "steps: [{t_s: 0.2, value: 0.3}]").replace(
+            "  preset: accurate", "  preset: paper")
+        text = text.split("\ncompare:", 1)[0] + "\n"  # no comparison columns (they need a load-free step)
         proto.write_text(text)
         out = Path(tmp) / "out"
         cmd = [python, "-m", "ifoadrc_ros.cli", "experiment", str(proto), "--out", str(out), "--force",
