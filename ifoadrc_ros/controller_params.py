@@ -24,7 +24,7 @@ from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
 from .parameters import Spec
 
-__all__ = ["CONTROLLER_SPECS", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options", "servo_config", "controller_config", "nominal_motor", "stability_reason",
+__all__ = ["CONTROLLER_SPECS", "snapshot_values", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options", "servo_config", "controller_config", "nominal_motor", "stability_reason",
            "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 _M = MOTOR_60ST_M00630C
@@ -170,6 +170,30 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("stability_check", True, "reject parameter sets the discrete-time stability check finds unstable"),
     Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
 )
+
+
+def snapshot_values(snapshot: Mapping[str, Any]) -> dict[str, Any]:
+    """Controller parameter values of a recorded snapshot, also from bags older than ``preset``.
+
+    A controller without ``preset`` ran ``fo_method``/``fo_order`` as given, the ``faithful``
+    realization and ``discretize``'s own Oustaloup band (0.01, 0.8 pi/ts) at the speed-loop period;
+    parameters newer than the snapshot take those values, every other missing one its default.
+
+    Parameters
+    ----------
+    snapshot : mapping of str to Any
+        Parameter values as recorded (``ifoadrc_core.bags`` parameter snapshot).
+
+    Returns
+    -------
+    dict of str to Any
+    """
+    v = {s.name: s.default for s in CONTROLLER_SPECS} | dict(snapshot)
+    if "preset" not in snapshot:
+        ts = int(v["speed_loop_divider"]) / float(v["rate_hz"]) if v["plant"] == "pmsm" else 1.0 / float(v["rate_hz"])
+        v.update(preset="paper", fo_realization="faithful", fo_band_low_rad_s=0.01,
+                 fo_band_high_rad_s=0.8 * math.pi / ts)
+    return v
 
 
 def nominal_motor(v: Mapping[str, Any]) -> PMSMParams:

@@ -21,7 +21,7 @@ from ifoadrc_core.bags import BagError, SignalRef, observer_replay, open_bag, re
 from ifoadrc_core.observers import ESOConfig
 from ifoadrc_core.validation import OptionParser, path_option
 
-from .controller_params import ALGORITHMS, servo_config
+from .controller_params import ALGORITHMS, servo_config, snapshot_values
 
 __all__ = ["main", "build_parser", "eso_from_snapshot", "compare_with_recorded"]
 
@@ -46,7 +46,7 @@ def eso_from_snapshot(bag, node: str = "/controller") -> tuple[ESOConfig, float]
     snapshot = read_parameter_log(bag).snapshot.get(node)
     if snapshot is None:
         raise BagError(f"{bag.path}: no parameter snapshot of {node} (use --config parameters)")
-    cfg = servo_config(snapshot)
+    cfg = servo_config(snapshot_values(snapshot))
     return cfg.speed_loop.eso, cfg.scaling.k1
 
 
@@ -109,8 +109,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega-o-rad-s", type=float, default=300.0, help="observer bandwidth in rad/s")
     p.add_argument("--gamma", type=float, default=0.9, help="fractional order gamma (fo, ifo)")
     p.add_argument("--plant-order", type=int, default=2, help="plant order m")
-    p.add_argument("--method", default="irid", help="s^r discretization method")
+    p.add_argument("--method", default="oustaloup", choices=("irid", "oustaloup", "gl"),
+                   help="s^r discretization method (default: the ESOConfig default, Oustaloup on [0.01, 1e4] rad/s)")
     p.add_argument("--order", type=int, default=7, help="s^r approximation order")
+    p.add_argument("--realization", default="integral", choices=("faithful", "integral"),
+                   help="realization of 1/s^gamma (default integral, the ESOConfig default; faithful: the paper's)")
     return p
 
 
@@ -141,7 +144,7 @@ def main(argv: list[str]) -> int:
             else:
                 cfg, k1 = ESOConfig(kind=args.kind, b0=args.b0, ts_s=args.ts_s, omega_o_rad_s=args.omega_o_rad_s,
                                     gamma=None if args.kind == "io" else args.gamma, plant_order=args.plant_order,
-                                    method=args.method, order=args.order), 1.0
+                                    method=args.method, order=args.order, realization=args.realization), 1.0
             y, u = _signal(args, "y", k1), _signal(args, "u", 1.0)
             trace = observer_replay(bag, cfg, y, u, pairing=args.pairing)
             print(f"{cfg.kind}-ESO over {len(trace.t_ns)} samples of {y.topic} and {u.topic}")

@@ -65,3 +65,17 @@ def test_live_preset_switch_keeps_explicit_values(ros_env):
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def test_snapshots_older_than_preset_replay_the_observer_they_ran():
+    """A bag recorded before ``preset`` existed (fo_method/fo_order given, faithful, discretize's band)."""
+    import math
+
+    from ifoadrc_ros.controller_params import snapshot_values
+
+    old = {k: v for k, v in DEFAULTS.items() if not k.startswith("fo_") and k != "preset"}
+    got = servo_config(snapshot_values(old | {"fo_method": "irid", "fo_order": 5}))
+    assert _eso(got) == PAPER_SECTION6_OBSERVER
+    got = _eso(servo_config(snapshot_values(old | {"fo_method": "oustaloup", "fo_order": 7})))
+    assert got["realization"] == "faithful" and got["fractional_options"] == (("band", (0.01, 0.8 * math.pi * 8000)),)
+    assert servo_config(snapshot_values(DEFAULTS)) == servo_config(DEFAULTS)  # a new snapshot is taken as it is
