@@ -315,8 +315,9 @@ def _execute(protocol: Protocol, runs: list, args: argparse.Namespace) -> int:
 def _describe(protocol: Protocol, controller: dict[str, Any]) -> str:
     """A few words on a column's controller: its preset and the parameters it changes."""
     preset = controller.get("preset", protocol.controller.get("preset", "accurate"))
+    paper = "order 7, faithful, as in Section V" if protocol.plant == "lti" else "order 5, faithful, as in Section VI"
     what = {"accurate": "the accurate observer (Oustaloup 7, integral; the default)",
-            "paper": "the paper's IRID observer (faithful; order 5 in Section VI)"}.get(preset, f"preset {preset}")
+            "paper": f"the paper's IRID observer ({paper})"}.get(preset, f"preset {preset}")
     others = ", ".join(f"{k}={v}" for k, v in controller.items() if k != "preset")
     return what + (f" and {others}" if others else "")
 
