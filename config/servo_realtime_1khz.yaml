@@ -11,6 +11,12 @@
     speed_loop_divider: 1
     current_loop:
       bandwidth_rad_s: 500.0
+    # The accurate observer (the default preset) realizes the continuous IFO-ESO, and with
+    # omega_o = 700 rad/s sampled at 1 kHz (omega_o*ts = 0.7) the IFO loop it closes is unstable
+    # (spectral radius 1.0235: the node's stability check refuses it); the paper's IRID-5 is
+    # stable here (0.982), as are IO (0.989) and FO with either preset. At 8 kHz
+    # (servo_section6.yaml) the accurate preset is the default.
+    preset: paper
     realtime:
       priority: 40
     reference:

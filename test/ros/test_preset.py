@@ -79,3 +79,25 @@ def test_snapshots_older_than_preset_replay_the_observer_they_ran():
     got = _eso(servo_config(snapshot_values(old | {"fo_method": "oustaloup", "fo_order": 7})))
     assert got["realization"] == "faithful" and got["fractional_options"] == (("band", (0.01, 0.8 * math.pi * 8000)),)
     assert servo_config(snapshot_values(DEFAULTS)) == servo_config(DEFAULTS)  # a new snapshot is taken as it is
+
+
+@pytest.mark.parametrize("name", ["servo_section6.yaml", "servo_section5.yaml", "servo_realtime_1khz.yaml"])
+def test_shipped_parameter_files_start_every_algorithm(name, ros_env):
+    """Each shipped file's controller section gives a loop the node's stability check accepts, for
+    every algorithm (servo_realtime_1khz.yaml needs preset paper: see its comment)."""
+    from pathlib import Path
+
+    from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
+
+    from ifoadrc_ros.controller_params import stability_reason
+
+    path = Path(__file__).resolve().parents[2] / "config" / name
+    raw = parameter_dict_from_yaml_file(str(path), target_nodes=["/**/controller"])
+    given = {k: parameter_value_to_python(p.value) for k, p in raw.items()}
+    given = {k: list(v) if isinstance(v, (list, tuple)) else v for k, v in given.items()}
+    for alg in ("io", "fo", "ifo"):
+        v = DEFAULTS | given | {"algorithm": alg}
+        assert stability_reason(v, controller_config(v)) is None, (name, alg)
+    if name == "servo_realtime_1khz.yaml":  # the reason for its preset: accurate IFO at 1 kHz is unstable
+        v = DEFAULTS | given | {"algorithm": "ifo", "preset": "accurate"}
+        assert "spectral radius 1.02" in stability_reason(v, controller_config(v))
