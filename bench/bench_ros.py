@@ -144,7 +144,9 @@ def main() -> int:
     for prio in (0, 50):
         for rate in (1000, 2000, 4000, 8000):
             ctrl = node("controller", ref, f"rate_hz:={float(rate)}", "speed_loop_divider:=1",
-                        "current_loop.bandwidth_rad_s:=500.0", f"realtime.priority:={max(0, prio - 10)}")
+                        "current_loop.bandwidth_rad_s:=500.0", f"realtime.priority:={max(0, prio - 10)}",
+                        # at 1 kHz the accurate IFO loop (omega_o = 700 rad/s) is unstable: the paper's observer
+                        *(["preset:=paper"] if rate == 1000 else []))
             plant = node("plant", "timing:=realtime", f"rate_hz:={float(rate)}", f"duration_s:={rt_s}",
                          f"realtime.priority:={prio}")
             sched = f"SCHED_FIFO {prio}/{prio - 10}" if prio else "normal sched."

@@ -12,9 +12,10 @@ from ros_helpers import stack_cmd
 
 pytest.importorskip("rclpy")
 
-# a controller at 1 kHz (speed loop every tick, current-loop PI slow enough for 1 kHz)
+# a controller at 1 kHz (speed loop every tick, current-loop PI slow enough for 1 kHz; the paper's
+# observer: the accurate IFO loop with omega_o = 700 rad/s is unstable at 1 kHz, see servo_realtime_1khz.yaml)
 CONTROLLER_1KHZ = ("--controller-param", "rate_hz:=1000.0", "--controller-param", "speed_loop_divider:=1",
-                   "--controller-param", "current_loop.bandwidth_rad_s:=500.0")
+                   "--controller-param", "current_loop.bandwidth_rad_s:=500.0", "--controller-param", "preset:=paper")
 
 
 def test_lockstep_controller_refuses_a_plant_at_another_rate(ros_procs):

@@ -162,7 +162,8 @@ def test_realtime_mode_runs_on_the_wall_clock(ros_procs):
     its achieved rate (figures in bench/bench_ros.py; not asserted beyond plausibility)."""
     child = ros_procs.start("stack", stack_cmd(
         "--timing", "realtime", "--rate-hz", "1000", "--duration", "0.5",
-        "--controller-param", "speed_loop_divider:=1", "--controller-param", "current_loop.bandwidth_rad_s:=500.0"),
+        "--controller-param", "speed_loop_divider:=1", "--controller-param", "current_loop.bandwidth_rad_s:=500.0",
+        "--controller-param", "preset:=paper"),  # accurate IFO at 1 kHz is unstable (servo_realtime_1khz.yaml)
         stderr=subprocess.PIPE)
     rc = child.popen.wait(timeout=25)
     err = child.popen.stderr.read()
