@@ -9,7 +9,8 @@ rule (``_integer``: BDF2 by default; integrators keep exact poles at z = 1):
   method the paper uses for s^gamma, 8000 Hz, N = 7 in Section V, N = 5 on the motor),
   options ``window`` (samples, default 200) and ``h0`` (default (7 ts/8)^|r - k|);
 * ``"oustaloup"``: Oustaloup's recursive filter, N pole/zero pairs on ``band`` = (w_b, w_h)
-  rad/s (default (0.01, 0.8 pi/ts)), Tustin prewarped at ``prewarp_rad_s`` (default
+  rad/s (default (0.01, 0.8 pi/ts); the observers' default is the fixed band (0.01, 1e4) rad/s,
+  ``observers.ESO_OUSTALOUP_BAND_RAD_S``), Tustin prewarped at ``prewarp_rad_s`` (default
   sqrt(w_b w_h)), in second-order sections;
 * ``"gl"``: Grünwald–Letnikov FIR with ``memory`` M samples (10..100000, default 1000).
 
