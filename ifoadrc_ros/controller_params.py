@@ -24,8 +24,8 @@ from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
 from .parameters import Spec
 
-__all__ = ["CONTROLLER_SPECS", "snapshot_values", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options", "servo_config", "controller_config", "nominal_motor", "stability_reason",
-           "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
+__all__ = ["CONTROLLER_SPECS", "snapshot_values", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options",
+           "servo_config", "controller_config", "nominal_motor", "stability_reason", "servo_changes", "ALGORITHMS", "reference_profile", "check_speed", "speed_loop", "lti_adrc_config"]
 
 _M = MOTOR_60ST_M00630C
 _S = PAPER_SCALING
