@@ -186,7 +186,8 @@ def comparison_tables(runs: list[RunSpec], columns: dict[str, dict[str, dict]]) 
         flines.append(f"| {alg.upper()}-ADRC | " + " | ".join(
             f"{fl[lab][alg]:.4f}" if alg in fl[lab] else "-" for lab in labels) + " |")
     md = ("Step metrics per algorithm and K, the columns side by side:\n\n" + "\n".join(lines)
-          + "\n\nOvershoot fluctuation (max - min overshoot over K, per unit; the paper's table_2 measure):\n\n"
+          + "\n\nOvershoot fluctuation (max - min overshoot over K, per unit; the measure of the paper's table_1 "
+            "and table_2):\n\n"
           + "\n".join(flines) + "\n")
     return md, {"rows": data_rows, "overshoot_fluctuation": fl}
 
@@ -198,7 +199,7 @@ def summary_sentences(labels: list[str], described: dict[str, str]) -> str:
     if CONTINUOUS in labels:
         return (first + f" The closer a column is to '{CONTINUOUS}', the more faithfully that discretization "
                 "realizes the designed controller; the overshoot fluctuation (max - min over K) is the paper's "
-                "measure of robustness to the gain (table_2).")
+                "measure of robustness to the gain (table_1, table_2).")
     return first + " The overshoot fluctuation (max - min over K) is the paper's measure of robustness to the gain."
 
 

@@ -335,8 +335,8 @@ def _compare(protocol: Protocol, runs: list, out: Path, main_scores: Scores, nam
     if protocol.compare.continuous:
         progress.current = "compare"
         columns[C.CONTINUOUS], traces[C.CONTINUOUS] = C.continuous_column(protocol, runs, progress.status)
-        described[C.CONTINUOUS] = ("the continuous-time design (exact fractional operators, ideal current "
-                                   "loop, no current limit)")
+        described[C.CONTINUOUS] = "the continuous-time design (exact fractional operators" + (
+            ", the continuous plant)" if protocol.plant == "lti" else ", ideal current loop, no current limit)")
     columns[main_label], traces[main_label] = C.columns_from_scores(main_scores, names)
     described[main_label] = ("the ROS lockstep stack" if main_label == "stack" else "the in-process engine") \
         + " with " + _describe(protocol, {})
