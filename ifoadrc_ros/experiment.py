@@ -72,7 +72,7 @@ class _Progress:
         return f", about {left:.0f} s left"
 
     def status(self, text: str) -> None:
-        line = f"[experiment {len(self.done_wall) + 1}/{self.total}] {self.current}: {text} " \
+        line = f"[experiment {min(len(self.done_wall) + 1, self.total)}/{self.total}] {self.current}: {text} " \
                f"({time.monotonic() - self.t0:.0f} s{self._eta()})"
         if self.tty:
             self.stream.write("\r" + line.ljust(self._width))
