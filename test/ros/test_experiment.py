@@ -73,6 +73,7 @@ def test_section5_lti_plant_on_the_stack(ros_env, tmp_path):
     equals its in-process twin."""
     proto = yaml.safe_load((ROOT / "config/experiment_section5.yaml").read_text())
     proto.update(algorithms=["ifo"], gain_scales=[1.2], duration_s=0.15)
+    proto.pop("compare")  # the comparison columns are in-process (test_experiment_protocol.py)
     r, out = _experiment(ros_env, tmp_path, proto)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     res = json.loads((out / "results.json").read_text())
