@@ -108,7 +108,8 @@ class ADRCConfig:
     def replace(self, **changes: Any) -> "ADRCConfig":
         """Copy with changes; observer fields (``ESOConfig`` names, e.g. ``omega_o_rad_s``, ``kind``,
         ``gamma``, ``method``, ``order``) and controller fields may be mixed. Changing ``kind`` to
-        ``"io"`` drops gamma; giving ``omega_o_rad_s`` drops explicit gains and vice versa.
+        ``"io"`` drops gamma; giving ``omega_o_rad_s`` drops explicit gains and vice versa; another
+        ``method`` without ``fractional_options`` takes that method's default options.
 
         Parameters
         ----------
@@ -141,6 +142,8 @@ class ADRCConfig:
                 eso_ch["omega_o_rad_s"] = None
             if eso_ch.get("kind") == "io" and "gamma" not in eso_ch:
                 eso_ch["gamma"] = None
+            if eso_ch.get("method", eso.method) != eso.method and "fractional_options" not in eso_ch:
+                eso_ch["fractional_options"] = None  # the new method's defaults (an Oustaloup band does not fit IRID)
             eso = replace(eso, **eso_ch)
         own_ch = {k: v for k, v in changes.items() if k in own}
         p_new = max(eso.m - 1, 0) if eso.kind == "io" else max(eso.m - 2, 0)

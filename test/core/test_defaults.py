@@ -69,3 +69,15 @@ def test_the_paper_observer_misses_the_tolerances():
     ss = A.discrete_steady_state(ADRCController(cfg).linear_realization(), section6_loop("ifo", 1.0), cfg.ts_s)
     assert not ss.integral_action and abs(1.0 - ss.reference_gain) > 0.05
     assert np.isfinite(ss.reference_gain)
+
+
+def test_switching_the_method_takes_the_new_methods_default_options():
+    from ifoadrc_core.controllers import ADRCConfig
+
+    cfg = section6_adrc_config("ifo")
+    irid = cfg.replace(method="irid", order=5)
+    assert (irid.eso.method, irid.eso.fractional_options) == ("irid", ())
+    back = irid.replace(method="oustaloup", order=7)
+    assert back == cfg
+    kept = cfg.replace(method="oustaloup", fractional_options=(("band", (0.1, 1e3)),))  # same method: as given
+    assert kept.eso.options["band"] == (0.1, 1e3) and isinstance(kept, ADRCConfig)
