@@ -27,6 +27,7 @@ B, A_COEF = section6_nominal_plant()
 
 
 def _eso(kind="ifo", **kw) -> ESOConfig:
+    kw.setdefault("realization", "faithful")  # the operators as fitted (not the library's integral default)
     return ESOConfig(kind, 2380.9, TS, omega_o_rad_s=700.0, gamma=0.75, **kw)
 
 
