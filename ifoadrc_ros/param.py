@@ -3,9 +3,16 @@
 The stand-in for ``ros2 param`` where ros2cli is not installed, built on the same
 rcl_interfaces services (``rclpy.parameter_client.AsyncParameterClient``), so a set has
 exactly the effect of ``ros2 param set``: the node's set-parameters callback accepts or rejects
-it, /parameter_events reports an accepted change. VALUE is parsed like ros2cli does (YAML,
-``rclpy.parameter.get_parameter_value``); an integer given for a double parameter is sent as a
-double (``io.kp 2000`` means 2000.0; ros2cli would be refused with a type error).
+it, /parameter_events reports an accepted change. Output as ros2cli's: ``get`` prints
+``Double value is: 700.0`` / ``String value is: ifo`` (``--hide-type``: the value alone), ``set``
+prints ``Set parameter successful`` or ``Setting parameter failed: REASON``.
+
+VALUE is parsed like ros2cli does (YAML, ``rclpy.parameter.get_parameter_value``), then matched to
+the parameter's declared type where ros2cli differs only by spelling (ros2cli sends YAML's guess
+and rclpy refuses it with "Wrong parameter type, expected '3' got '2'"): an integer for a double
+parameter is sent as a double (``io.kp 2000`` means 2000.0), and so is a number YAML 1.1 reads as
+text (``1e308``, ``1e3``: no dot); any other mismatch is refused before sending, naming both types
+(``omega_o is a double parameter; 'abc' is a string``). Reasons are capped to one line.
 
 Exit codes: 0 success; 1 rejected set (the node's reason on stderr), unknown parameter or node
 not reachable within ``--timeout`` (one line on stderr); 2 usage: a bad option (``--timeout`` not a
@@ -20,11 +27,11 @@ from typing import Any, Iterable
 
 import yaml
 
-from ifoadrc_core.validation import OptionParser, number_option, usage_error
+from ifoadrc_core.validation import OptionParser, cap_message, number_option, usage_error
 
 from .cli_checks import check_node_name
 
-__all__ = ["main", "ParamClient", "ParamError"]
+__all__ = ["main", "ParamClient", "ParamError", "get_text"]
 
 
 class ParamError(Exception):
@@ -96,15 +103,18 @@ class ParamClient:
         res = self._call(self._client(node_name).describe_parameters(names), "describe")
         return list(res.descriptors)
 
-    def get(self, node_name: str, names: list[str]) -> dict[str, Any]:
-        from rclpy.parameter import parameter_value_to_python  # rclpy on use only
-
+    def get_values(self, node_name: str, names: list[str]) -> list:
+        """The ``rcl_interfaces/ParameterValue`` of each name (``ParamError`` for an unknown one)."""
         known = set(self.list(node_name))
         missing = [n for n in names if n not in known]
         if missing:
             raise ParamError(f"node {node_name} has no parameter {missing[0]!r}")
-        res = self._call(self._client(node_name).get_parameters(names), "get")
-        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
+        return list(self._call(self._client(node_name).get_parameters(names), "get").values)
+
+    def get(self, node_name: str, names: list[str]) -> dict[str, Any]:
+        from rclpy.parameter import parameter_value_to_python  # rclpy on use only
+
+        return {n: parameter_value_to_python(v) for n, v in zip(names, self.get_values(node_name, names))}
 
     def set(self, node_name: str, values: dict[str, Any]) -> tuple[bool, str]:
         """Set all ``values`` in one request (atomically); -> (accepted, reason)."""
@@ -120,16 +130,76 @@ class ParamClient:
         descs = {d.name: d for d in self.describe(node_name, names)}
         msgs = []
         for name, value in values.items():
-            pv = get_parameter_value(value if isinstance(value, str) else _yaml(value))
-            want = descs[name].type if name in descs else 0
-            if want == ParameterType.PARAMETER_DOUBLE and pv.type == ParameterType.PARAMETER_INTEGER:
-                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(pv.integer_value)
-            elif want == ParameterType.PARAMETER_DOUBLE_ARRAY and pv.type == ParameterType.PARAMETER_INTEGER_ARRAY:
-                pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, [float(x) for x in
-                                                                                         pv.integer_array_value]
+            text = value if isinstance(value, str) else _yaml(value)
+            pv = get_parameter_value(text)
+            d = descs.get(name)
+            if d is not None and not d.dynamic_typing and d.type != ParameterType.PARAMETER_NOT_SET:
+                pv = _as_declared(pv, d.type)
+                if pv.type != d.type:
+                    return False, cap_message(
+                        f"{name} is a {_TYPE_NAMES.get(d.type, d.type)} parameter; {text!r} is a "
+                        f"{_TYPE_NAMES.get(pv.type, pv.type)} ({_WRITE.get(d.type, 'write a value of its type')})")
             msgs.append(ParameterMsg(name=name, value=pv))
         res = self._call(self._client(node_name).set_parameters_atomically(msgs), "set")
-        return bool(res.result.successful), res.result.reason
+        return bool(res.result.successful), cap_message(res.result.reason)
+
+
+#: how to write a value of each declared type (the hint of a type mismatch)
+_WRITE = {1: "write true or false", 2: "write a whole number, e.g. 7", 3: "write a number, e.g. 700 or 1.5e3",
+          4: "quote a value YAML would read otherwise, e.g. \"'1'\"", 6: "write [true, false]",
+          7: "write [1, 2]", 8: "write [1.0, 2.5]", 9: "write [a, b]"}
+
+
+def _as_declared(pv, declared: int):
+    """``pv`` converted to the declared type where ros2cli's YAML guess is only a spelling away:
+    an integer (array) for a double (array) parameter, and a number YAML 1.1 reads as text
+    (``1e308``, ``1e3``: no dot) for a double parameter. Other mismatches are returned unchanged."""
+    from rcl_interfaces.msg import ParameterType  # ROS on use only
+
+    if declared == ParameterType.PARAMETER_DOUBLE and pv.type == ParameterType.PARAMETER_INTEGER:
+        pv.type, pv.double_value = declared, float(pv.integer_value)
+    elif declared == ParameterType.PARAMETER_DOUBLE and pv.type == ParameterType.PARAMETER_STRING:
+        try:
+            number = float(pv.string_value)
+        except ValueError:
+            return pv
+        pv.type, pv.double_value = declared, number
+    elif declared == ParameterType.PARAMETER_DOUBLE_ARRAY and pv.type == ParameterType.PARAMETER_INTEGER_ARRAY:
+        pv.type, pv.double_array_value = declared, [float(x) for x in pv.integer_array_value]
+    return pv
+
+
+#: ``ros2 param get``'s label of each type
+_GET_LABELS = {1: "Boolean value is:", 2: "Integer value is:", 3: "Double value is:", 4: "String value is:",
+               5: "Byte values are:", 6: "Boolean values are:", 7: "Integer values are:", 8: "Double values are:",
+               9: "String values are:"}
+
+
+def get_text(pv, hide_type: bool = False) -> str:
+    """What ``ros2 param get`` prints for a ``ParameterValue``: ``"Double value is: 700.0"``
+    (``hide_type``: the value alone); ``"Parameter not set."`` for an unset one.
+
+    Parameters
+    ----------
+    pv : rcl_interfaces.msg.ParameterValue
+    hide_type : bool, optional
+        As ros2cli's ``--hide-type``.
+
+    Returns
+    -------
+    str
+    """
+    from rclpy.parameter import parameter_value_to_python  # rclpy on use only
+
+    label = _GET_LABELS.get(pv.type)
+    if label is None:
+        return "Parameter not set."
+    value = parameter_value_to_python(pv)
+    if pv.type in (7, 8):  # ros2cli: array('d', ...).tolist()
+        value = [int(x) if pv.type == 7 else float(x) for x in value]
+    elif pv.type in (5, 6, 9):
+        value = list(value)
+    return str(value) if hide_type else f"{label} {value}"
 
 
 def _yaml(value: Any) -> str:
@@ -172,9 +242,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("node")
     s.add_argument("prefix", nargs="?", default=None)
     s.add_argument("--values", action="store_true", help="print NAME: VALUE")
-    s = sub.add_parser("get", help="value of a parameter")
+    s = sub.add_parser("get", help="value of a parameter, printed as ros2 param get does ('Double value is: 700.0')")
     s.add_argument("node")
     s.add_argument("name")
+    s.add_argument("--hide-type", action="store_true", help="print the value alone")
     s = sub.add_parser("set", help="set a parameter (the node may reject it: exit 1 with its reason)")
     s.add_argument("node")
     s.add_argument("name")
@@ -213,7 +284,7 @@ def main(argv: list[str]) -> int:
                 else:
                     print("\n".join(names))
             elif args.verb == "get":
-                print(_format_value(pc.get(args.node, [args.name])[args.name]))
+                print(get_text(pc.get_values(args.node, [args.name])[0], args.hide_type))
             elif args.verb == "describe":
                 if args.name not in pc.list(args.node):
                     raise ParamError(f"node {args.node} has no parameter {args.name!r}")

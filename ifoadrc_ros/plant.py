@@ -8,6 +8,11 @@ When to step, which command to apply and the lockstep / realtime rules are
 :class:`ifoadrc_ros.timing.PlantTiming`; this node declares the parameters
 (``ifoadrc_ros.plant_params.PLANT_SPECS``), converts messages and owns the transport.
 
+The plant publishes ``/clock``, so its own timers (start/lockstep watchdog, ``/diagnostics``,
+the realtime ``timer`` source) run on the steady clock, whatever ``use_sim_time`` says (a shared
+``/**`` parameter section may set it true for every node): ``use_sim_time`` then changes only the
+stamps of its ``/diagnostics``, which follow the ``/clock`` it publishes.
+
 ``duration_s`` > 0 ends the run after round(duration_s/ts) steps (the node exits with 0);
 ``hold_at_s`` pauses before the measurement at that time (the node sets its own ``paused``
 parameter, so a caller sees it through the parameter services), ``paused`` resumes.
@@ -25,6 +30,7 @@ import threading
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -82,12 +88,15 @@ class PlantNode(Node, PlantPort):
             self.create_subscription(Bool, v["start_on"], self._on_ready, latched)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accept)
-        self.create_timer(0.02, self._watchdog)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # the plant is the source of /clock: its timers never run on the ROS clock (with use_sim_time
+        # true they would wait for the /clock the plant publishes only once they have fired)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.02, self._watchdog, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self._lock = threading.RLock()  # hold() sets a parameter from inside a locked tick
         self._rt_thread: threading.Thread | None = None
         if self.timing.realtime and v["realtime.clock"] == "timer":
-            self.create_timer(self.timing.ts_s, self._locked_tick)
+            self.create_timer(self.timing.ts_s, self._locked_tick, clock=steady)
         self.get_logger().info(f"{self.host.label}, {v['timing']} at {1.0 / self.timing.ts_s:g} Hz")
 
     @property
@@ -219,11 +228,14 @@ class PlantNode(Node, PlantPort):
                                                    warn="; ".join(w for w in (warn, bad_warn) if w)))
 
     def close(self) -> None:
-        """Before the node goes: stop the realtime thread, let every subscriber acknowledge the last
-        messages."""
+        """Before the node goes: stop the realtime thread, log the final line (rate and jitter in
+        realtime) if the run was stopped before ``duration_s``, let every subscriber acknowledge the
+        last messages."""
         self.timing.finished = True
         if self._rt_thread is not None:
             self._rt_thread.join(timeout=2.0)
+        if self.timing.started and not self.timing.reported:
+            self.get_logger().info(self.timing.report("stopped"))
         transport.flush([self._meas_pub, self._clock_pub], timeout_s=5.0)
 
 

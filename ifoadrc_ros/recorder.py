@@ -10,7 +10,8 @@ recorder``).
   instead of dropping.
 * No executor wakes up per message (an executor wake-up costs far more than a message; the
   EventsExecutor is cheaper but cannot pass the message info). The subscriptions
-  live on a second, hidden node that no executor spins; the main loop takes every queued
+  live on a second, hidden node ``_<name>_subscriptions`` that no executor spins (it ignores the
+  process-wide ROS arguments, so ``-r __node:=rec`` names only the recorder itself); the main loop takes every queued
   message from their handles (``take_message``, with info) every ``poll_period_s`` and spins
   the ``recorder`` node (parameter services, snapshot clients) every 20 ms.
 * Types are taken from ``topics`` entries ``name:pkg/msg/Type`` (subscribed at once, before any
@@ -133,8 +134,11 @@ class Recorder(Node):
         except (BagError, ValueError) as exc:
             raise SystemExit(f"recorder: {exc}") from None
         self._topics: dict[str, _Topic] = {}
+        # the process-wide arguments (``-r __node:=rec``, launch's ``name=``) are the recorder's: the
+        # hidden node ignores them, else it would take the same name; its topics come resolved
         self._io = rclpy.create_node(f"_{self.get_name()}_subscriptions",
                                      namespace=self.get_namespace(), context=self.context,
+                                     use_global_arguments=False,
                                      start_parameter_services=False, enable_rosout=False)
         self._closed = False
         self._snapshot_pending = {self.resolve_topic_name(n) if not n.startswith("/") else n:

@@ -4,7 +4,10 @@ The stand-in for ``ros2 launch ifoadrc_ros servo.launch.py`` where ros2launch is
 installable: each node is its own process (its own process group), started with the prefix's
 Python as ``python -m ifoadrc_ros.<node> --ros-args ...``; SIGINT/SIGTERM are forwarded to all;
 when one node ends (the plant after ``--duration``, or a failure) the others are stopped; no
-process is left behind on any path. Per-node settings go into a generated parameter file that
+process is left behind on any path. With ``--namespace NS`` every node runs under ``/NS`` and
+``/clock`` is remapped to ``/NS/clock`` (the plant publishes the stack's simulation time there, the
+controller and recorder read it), so stacks in two namespaces of one domain keep their own clocks;
+``/diagnostics`` stays global, each status named by the node's fully qualified name (``/NS/plant: plant``). Per-node settings go into a generated parameter file that
 is passed after the user's ``--params-file`` files, so it wins.
 
 Options are checked before any process starts (:func:`validate`): a bad value, an unknown
@@ -34,7 +37,7 @@ from ._signals import StopFlag
 from .cli_checks import check_namespace, check_param_pairs, check_params_file
 from .plant_params import PLANT_SPECS
 from .processes import ProcessGroup
-from .topics import recorder_topics
+from .topics import CLOCK, recorder_topics, stack_clock
 
 __all__ = ["main", "build_parser", "node_commands", "validate"]
 
@@ -129,8 +132,8 @@ def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[
     """
     ros = ["--ros-args"]
     ns = args.namespace.strip("/")
-    if ns:
-        ros += ["-r", f"__ns:=/{ns}"]
+    if ns:  # the stack's own clock: two stacks on one domain never share /clock
+        ros += ["-r", f"__ns:=/{ns}", "-r", f"{CLOCK}:={stack_clock(ns)}"]
     for f in args.params_file:
         ros += ["--params-file", str(Path(f).resolve())]
     ros += ["--params-file", params_path]

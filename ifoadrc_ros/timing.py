@@ -104,6 +104,7 @@ class PlantTiming:
         self.realtime = values["timing"] == "realtime"
         self.counts = dict.fromkeys(COUNTERS, 0)
         self.started = self.waiting = self.finished = False
+        self.reported = False  # the final line (:meth:`report`) was made
         self.stamp = (0, 0)  # of the latest measurement
         self.last_command = None
         self._measured = False
@@ -214,14 +215,30 @@ class PlantTiming:
 
     def _finish(self) -> None:
         self.finished = True
+        self.port.log("info", self.report("finished"))
+        self.port.stop(0)
+
+    def report(self, how: str) -> str:
+        """The run's final line: steps, simulated and wall time, timeouts, retransmissions and, in
+        realtime, the achieved rate, period jitter and late commands (:meth:`timing_stats`).
+
+        Parameters
+        ----------
+        how : str
+            First word: ``finished`` (``duration_s`` reached) or ``stopped`` (SIGINT/SIGTERM).
+
+        Returns
+        -------
+        str
+        """
+        self.reported = True
         wall = self._perf() - (self._wall0 or self._perf())
         rt = self.timing_stats()
         extra = (f"; realtime: rate {rt['rate_hz']:.1f} Hz, period jitter median {rt['jitter_us_median']:.1f} us, "
                  f"p99 {rt['jitter_us_p99']:.1f} us, late commands {self.counts['late_commands']}") if rt else ""
-        self.port.log("info", f"finished: {self.counts['steps']} steps, t = {self.host.t_s:.6f} s in {wall:.2f} s "
-                              f"wall ({self.counts['steps'] / wall if wall > 0 else 0:.0f} steps/s), timeouts "
-                              f"{self.counts['timeouts']}, retransmits {self.counts['retransmits']}{extra}")
-        self.port.stop(0)
+        return (f"{how}: {self.counts['steps']} steps, t = {self.host.t_s:.6f} s in {wall:.2f} s "
+                f"wall ({self.counts['steps'] / wall if wall > 0 else 0:.0f} steps/s), timeouts "
+                f"{self.counts['timeouts']}, retransmits {self.counts['retransmits']}{extra}")
 
     def safe_command(self):
         """The command ``lockstep.safe_command`` stands for (host-specific; None: no actuation)."""

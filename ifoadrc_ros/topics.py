@@ -3,7 +3,10 @@ the replay node and the documentation).
 
 Free of rclpy (the message classes, QoS and fast publishing are in ``ifoadrc_ros.transport``).
 Relative names resolve in the stack's namespace (``ifoadrc stack --namespace NS``); ``/clock``
-and ``/diagnostics`` are global as in every ROS system. Only standard message packages are used.
+and ``/diagnostics`` are global as in every ROS system, except that a namespaced stack remaps
+``/clock`` to ``/NS/clock`` (:func:`stack_clock`: two stacks on one domain must not share a clock);
+the ``/diagnostics`` status names carry each node's fully qualified name (``/NS/plant: plant``).
+Only standard message packages are used.
 
 ========================  ===========================  =========================================
 topic                     type                         publisher -> subscribers
@@ -38,7 +41,7 @@ from __future__ import annotations
 
 __all__ = [
     "MEASUREMENT", "COMMAND", "SPEED_REF", "ESTIMATES", "CLOCK", "DIAGNOSTICS",
-    "TOPIC_TYPES", "recorder_topics",
+    "TOPIC_TYPES", "recorder_topics", "stack_clock",
 ]
 
 MEASUREMENT = "measurement"
@@ -59,6 +62,22 @@ TOPIC_TYPES: dict[str, str] = {
 }
 
 
+def stack_clock(namespace: str = "") -> str:
+    """The clock topic of a stack: ``/clock``, or ``/NS/clock`` in namespace ``NS``.
+
+    Parameters
+    ----------
+    namespace : str, optional
+        Namespace of the stack (leading / trailing ``/`` optional).
+
+    Returns
+    -------
+    str
+    """
+    ns = namespace.strip("/")
+    return f"/{ns}{CLOCK}" if ns else CLOCK
+
+
 def recorder_topics(namespace: str = "") -> list[str]:
     """The recorder's ``topics`` entries for a stack.
 
@@ -70,11 +89,11 @@ def recorder_topics(namespace: str = "") -> list[str]:
     Returns
     -------
     list of str
-        ``name:pkg/msg/Type`` of every stack topic.
+        ``name:pkg/msg/Type`` of every stack topic (the clock as :func:`stack_clock`).
     """
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     out = []
     for name, msgtype in TOPIC_TYPES.items():
-        full = name if name.startswith("/") else f"{ns}/{name}"
+        full = stack_clock(ns) if name == CLOCK else name if name.startswith("/") else f"{ns}/{name}"
         out.append(f"{full}:{msgtype}")
     return out

@@ -2,7 +2,8 @@
 
 Arguments: ``params_file`` (default: the package's config/servo_section6.yaml), ``namespace``,
 ``timing`` (lockstep | realtime), ``record`` (bag directory; empty: no recorder).
-Same processes as ``ifoadrc stack``: plant, controller (and recorder), one process each.
+Same processes as ``ifoadrc stack``: plant, controller (and recorder), one process each; with a
+namespace NS every node's ``/clock`` is remapped to ``/NS/clock``.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
@@ -18,6 +19,9 @@ def generate_launch_description() -> LaunchDescription:
     timing = LaunchConfiguration("timing")
     record = LaunchConfiguration("record")
     recording = PythonExpression(["'", record, "' != ''"])
+    # a namespaced stack keeps its own clock (/NS/clock), as `ifoadrc stack --namespace` does
+    clock = [("/clock", PythonExpression(["'/' + '", namespace, "'.strip('/') + '/clock' if '", namespace,
+                                          "'.strip('/') else '/clock'"]))]
     return LaunchDescription([
         DeclareLaunchArgument("params_file", default_value=PathJoinSubstitution(
             [FindPackageShare("ifoadrc_ros"), "config", "servo_section6.yaml"])),
@@ -25,11 +29,12 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("timing", default_value="lockstep", choices=["lockstep", "realtime"]),
         DeclareLaunchArgument("record", default_value=""),
         Node(package="ifoadrc_ros", executable="recorder", name="recorder", namespace=namespace,
-             parameters=[{"output": record}], output="screen", condition=IfCondition(recording)),
+             parameters=[{"output": record}], remappings=clock, output="screen", condition=IfCondition(recording)),
         Node(package="ifoadrc_ros", executable="plant", name="plant", namespace=namespace, output="screen",
+             remappings=clock,
              parameters=[params, {"timing": timing,
                                   "min_subscribers": PythonExpression(["2 if ", recording, " else 1"]),
                                   "start_on": PythonExpression(["'recorder/ready' if ", recording, " else ''"])}]),
         Node(package="ifoadrc_ros", executable="controller", name="controller", namespace=namespace,
-             parameters=[params], output="screen"),
+             parameters=[params], remappings=clock, output="screen"),
     ])
