@@ -137,8 +137,8 @@ class ParamClient:
                 pv = _as_declared(pv, d.type)
                 if pv.type != d.type:
                     return False, cap_message(
-                        f"{name} is a {_TYPE_NAMES.get(d.type, d.type)} parameter; {text!r} is a "
-                        f"{_TYPE_NAMES.get(pv.type, pv.type)} ({_WRITE.get(d.type, 'write a value of its type')})")
+                        f"{name} is {_a(_TYPE_NAMES.get(d.type, 'unknown'))} parameter; {text!r} is "
+                        f"{_a(_TYPE_NAMES.get(pv.type, 'unknown'))} ({_WRITE.get(d.type, 'write a value of its type')})")
             msgs.append(ParameterMsg(name=name, value=pv))
         res = self._call(self._client(node_name).set_parameters_atomically(msgs), "set")
         return bool(res.result.successful), cap_message(res.result.reason)
@@ -148,6 +148,10 @@ class ParamClient:
 _WRITE = {1: "write true or false", 2: "write a whole number, e.g. 7", 3: "write a number, e.g. 700 or 1.5e3",
           4: "quote a value YAML would read otherwise, e.g. \"'1'\"", 6: "write [true, false]",
           7: "write [1, 2]", 8: "write [1.0, 2.5]", 9: "write [a, b]"}
+
+
+def _a(word: str) -> str:
+    return f"{'an' if word[0] in 'aeiou' else 'a'} {word}"
 
 
 def _as_declared(pv, declared: int):

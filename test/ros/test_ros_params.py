@@ -197,6 +197,33 @@ def test_rclpy_own_parameters_pass_the_validating_callback(rclpy_ready):
             node.destroy_node()
 
 
+def test_param_get_prints_like_ros2_param_get_and_set_matches_the_declared_type():
+    """``ros2 param get``'s labels; YAML's guess matched to the declared type where only the
+    spelling differs (an integer or YAML 1.1 text ``1e308`` for a double), else left for the refusal."""
+    from rcl_interfaces.msg import ParameterType as T
+    from rcl_interfaces.msg import ParameterValue
+    from rclpy.parameter import get_parameter_value
+
+    from ifoadrc_ros.param import _as_declared, get_text
+
+    assert get_text(ParameterValue(type=T.PARAMETER_STRING, string_value="ifo")) == "String value is: ifo"
+    assert get_text(ParameterValue(type=T.PARAMETER_DOUBLE, double_value=700.0)) == "Double value is: 700.0"
+    assert get_text(ParameterValue(type=T.PARAMETER_INTEGER, integer_value=7)) == "Integer value is: 7"
+    assert get_text(ParameterValue(type=T.PARAMETER_BOOL, bool_value=True)) == "Boolean value is: True"
+    assert get_text(ParameterValue(type=T.PARAMETER_DOUBLE_ARRAY, double_array_value=[0.0, 26.08])) == \
+        "Double values are: [0.0, 26.08]"
+    assert get_text(ParameterValue(type=T.PARAMETER_STRING_ARRAY, string_array_value=["a", "b"])) == \
+        "String values are: ['a', 'b']"
+    assert get_text(ParameterValue(type=T.PARAMETER_DOUBLE, double_value=1.5), hide_type=True) == "1.5"
+    assert get_text(ParameterValue()) == "Parameter not set."
+    big = _as_declared(get_parameter_value("1e308"), T.PARAMETER_DOUBLE)  # YAML 1.1: a string
+    assert big.type == T.PARAMETER_DOUBLE and big.double_value == 1e308
+    assert _as_declared(get_parameter_value("2000"), T.PARAMETER_DOUBLE).double_value == 2000.0
+    assert _as_declared(get_parameter_value("[1, 2]"), T.PARAMETER_DOUBLE_ARRAY).type == T.PARAMETER_DOUBLE_ARRAY
+    assert _as_declared(get_parameter_value("abc"), T.PARAMETER_DOUBLE).type == T.PARAMETER_STRING
+    assert _as_declared(get_parameter_value("1.5"), T.PARAMETER_INTEGER).type == T.PARAMETER_DOUBLE
+
+
 def test_cli_sets_use_sim_time_and_describes_gamma_over_dds(ros_procs):
     """``ifoadrc param set NODE use_sim_time false`` succeeds on running plant and controller
     processes (isolated domain); the gamma descriptor served over DDS states the admitted set."""
@@ -208,7 +235,7 @@ def test_cli_sets_use_sim_time_and_describes_gamma_over_dds(ros_procs):
     from ifoadrc_ros.param import ParamClient
 
     ros_procs.start("controller", node_cmd("controller"))
-    ros_procs.start("plant", node_cmd("plant"))
+    ros_procs.start("plant", node_cmd("plant", "-p", "hold_at_s:=0.0"))  # held: no CPU spent on the loop
     wait_for_node("/controller")
     r = subprocess.run([sys.executable, "-m", "ifoadrc_ros.cli", "param", "set", "/controller", "use_sim_time",
                         "false"], capture_output=True, text=True, timeout=20)
@@ -220,3 +247,35 @@ def test_cli_sets_use_sim_time_and_describes_gamma_over_dds(ros_procs):
         assert "m-1 < n*gamma < m" in d.additional_constraints and "0.5 < gamma < 1" in d.additional_constraints
         assert pc.get("/controller", ["use_sim_time"])["use_sim_time"] is False
         assert pc.get("/plant", ["use_sim_time"])["use_sim_time"] is False
+    _cli_matches_ros2_param()
+
+
+def _cli_matches_ros2_param() -> None:
+    """``ifoadrc param get|set`` against the running controller: ros2cli's output lines; a number
+    for a double is taken whatever YAML guessed, another type is refused naming both types (the CLI
+    itself for three cases, its client for the rest: each CLI call starts rclpy, ~2 s here)."""
+    from cli_helpers import run_cli
+
+    from ifoadrc_ros.controller_params import CONTROLLER_SPECS
+    from ifoadrc_ros.param import ParamClient, get_text
+    from ifoadrc_ros.parameters import by_name
+
+    def cli(*args: str):
+        return run_cli(["param", "--timeout", "10", *args], ROOT)
+
+    r = cli("get", "/controller", "algorithm")
+    assert (r.returncode, r.stdout) == (0, "String value is: ifo\n"), r.stderr
+    r = cli("set", "/controller", "omega_o", "1e3")
+    assert (r.returncode, r.stdout) == (0, "Set parameter successful\n"), r.stderr
+    r = cli("set", "/controller", "omega_o", "abc")
+    assert r.returncode == 1 and r.stderr == ("Setting parameter failed: omega_o is a double parameter; 'abc' is a "
+                                              "string (write a number, e.g. 700 or 1.5e3)\n"), r.stderr
+    with ParamClient(timeout_s=10.0) as pc:
+        text = lambda name, hide=False: get_text(pc.get_values("/controller", [name])[0], hide)
+        assert text("omega_o") == "Double value is: 1000.0"
+        assert text("fo_order", hide=True) == str(by_name(CONTROLLER_SPECS)["fo_order"].default)
+        assert pc.set("/controller", {"omega_o": "800"}) == (True, "") and text("omega_o") == "Double value is: 800.0"
+        ok, reason = pc.set("/controller", {"omega_o": "1e308"})  # a number (YAML 1.1 reads text): out of range
+        assert not ok and "out of range" in reason and "1e+308" in reason, reason
+        ok, reason = pc.set("/controller", {"fo_order": "4.5"})
+        assert not ok and reason.startswith("fo_order is an integer parameter; '4.5' is a double"), reason
