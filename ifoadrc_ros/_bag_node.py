@@ -5,7 +5,8 @@ SingleThreadedExecutor, which then raises from its wait set, see ``_runtime.py``
 only set ``stop`` (``_signals.STOP``, async-signal-safe), the node's loop ends at its next check, and
 the node is closed while the context is still valid (the recorder drains what is queued and
 finalizes its bag there, on every path), destroyed, and rclpy shut down. Bad input raises
-``SystemExit("<one line>")`` in the node: printed to stderr, exit code 2.
+``SystemExit("<one line>")`` in the node: printed to stderr, exit code 2; so are ROS arguments,
+parameter files and overrides that ``cli_checks.check_ros_args`` or rclpy refuses.
 """
 from __future__ import annotations
 
@@ -17,7 +18,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from ._runtime import wants_help
+from ifoadrc_core.validation import cap_message
+
+from ._runtime import ROS_INPUT_ERRORS, check_arguments, wants_help
 from ._signals import STOP, StopFlag
 from .parameters import Spec, help_text
 
@@ -47,11 +50,19 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
         Exit code.
     """
     args = list(sys.argv if argv is None else argv)
-    if usage is not None and wants_help(args):
-        print(help_text(*usage))
-        return 0
-    stop = STOP.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    label = usage[0] if usage is not None else "node"
+    if usage is not None and not check_arguments((usage[0],), args):
+        return 2
+    try:
+        if usage is not None and wants_help(args):
+            print(help_text(*usage))
+            return 0
+        stop = STOP.install()
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except ROS_INPUT_ERRORS as exc:  # rcl cannot parse the ROS arguments
+        STOP.restore()
+        print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+        return 2
     node = None
     try:
         node = factory()
@@ -60,6 +71,9 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
         work(node, executor, stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except ROS_INPUT_ERRORS as exc:  # a parameter override rclpy refuses (type, name)
+        print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+        return 2
     except SystemExit as exc:
         if isinstance(exc.code, int) or exc.code is None:
             raise

@@ -23,18 +23,23 @@ from typing import Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
+from ifoadrc_core.validation import cap_message
+
 from ._signals import STOP
+from .cli_checks import check_ros_args
 from .parameters import MOTOR_FILE, help_text
 
 __all__ = ["run_nodes", "make_executor", "EXECUTORS", "SPIN_SLICE_S", "request_stop", "wants_help", "node_main",
-           "diagnostics_message", "set_fifo_priority"]
+           "diagnostics_message", "set_fifo_priority", "check_arguments", "ROS_INPUT_ERRORS"]
 
 EXECUTORS = ("events", "single")
 SPIN_SLICE_S = 0.2
@@ -87,8 +92,39 @@ def request_stop(stop: Future, code: int = 0) -> None:
         stop.set_result(int(code))
 
 
+#: what rclpy raises for a bad ROS argument, parameter file, override or name (shown as one line)
+ROS_INPUT_ERRORS = (ParameterException, NameValidationException, _rclpy.RCLError)
+
+
+def check_arguments(executables: Sequence[str], args: Sequence[str]) -> bool:
+    """Check a node process's ``--ros-args`` before rclpy reads them (``cli_checks.check_ros_args``):
+    warnings and a refusal are printed as one line each on stderr.
+
+    Parameters
+    ----------
+    executables : sequence of str
+        The process's nodes (keys of ``tables.NODE_SPECS``).
+    args : sequence of str
+        The command line.
+
+    Returns
+    -------
+    bool
+        False when refused (the caller exits with code 2).
+    """
+    label = "+".join(executables)
+    try:
+        warnings = check_ros_args(executables, args)
+    except ValueError as exc:
+        print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+        return False
+    for w in warnings:
+        print(cap_message(f"{label}: warning: {w}"), file=sys.stderr)
+    return True
+
+
 def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] | None = None,
-              executor: str | None = None) -> int:
+              executor: str | None = None, executables: Sequence[str] = ()) -> int:
     """Run nodes in one executor until a signal or a stop request.
 
     Init rclpy with ``argv`` (ROS arguments included), build ``factory(stop)``'s nodes, spin them
@@ -103,20 +139,36 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
         Command line (default ``sys.argv``).
     executor : str, optional
         See :func:`make_executor`.
+    executables : sequence of str, optional
+        The nodes' tables (``tables.NODE_SPECS`` keys): the ROS arguments are checked against them
+        first (:func:`check_arguments`).
 
     Returns
     -------
     int
-        The requested exit code (0 after a signal).
+        The requested exit code (0 after a signal; 2 for a refused ROS argument, parameter file or
+        override, one line on stderr).
     """
     args = list(sys.argv if argv is None else argv)
+    label = "+".join(executables) or "node"
+    if executables and not check_arguments(executables, args):
+        return 2
     STOP.install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except ROS_INPUT_ERRORS as exc:
+        STOP.restore()
+        print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+        return 2
     stop = Future()
     nodes: list[Node] = []
     ex = None
     try:
-        nodes = list(factory(stop))
+        try:
+            nodes = list(factory(stop))
+        except ROS_INPUT_ERRORS as exc:
+            print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+            return 2
         ex = make_executor(executor)
         for node in nodes:
             ex.add_node(node)
@@ -164,7 +216,14 @@ def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[s
         Exit code.
     """
     args = list(sys.argv if argv is None else argv)
-    if wants_help(args):
+    if not check_arguments((executable,), args):
+        return 2
+    try:
+        helped = wants_help(args)
+    except ROS_INPUT_ERRORS as exc:  # rcl cannot parse the ROS arguments
+        print(cap_message(f"{executable}: {exc}"), file=sys.stderr)
+        return 2
+    if helped:
         print(help_text(executable, summary, (MOTOR_FILE, *specs)))
         return 0
 

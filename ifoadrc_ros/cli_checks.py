@@ -11,7 +11,7 @@ from __future__ import annotations
 import fnmatch
 import re
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
@@ -21,7 +21,7 @@ from .parameters import Spec, by_name, check_value
 from .tables import NODE_SPECS
 
 __all__ = ["ROS_BUILTIN_PARAMETERS", "NAMESPACE_MAX_LENGTH", "check_namespace", "check_node_name",
-           "parameter_value", "check_param_pairs", "check_params_file"]
+           "parameter_value", "check_param_pairs", "check_params_file", "check_ros_args"]
 
 #: parameters every rclpy node may receive besides its table (``qos_overrides.*`` too)
 ROS_BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
@@ -165,7 +165,7 @@ def _reason(node: str, specs: Mapping[str, Spec], name: str, value: Any,
     return value, check_value(spec, value)
 
 
-def check_param_pairs(option: str, items: Iterable[str], node: str) -> dict[str, Any]:
+def check_param_pairs(option: str, items: Iterable[str], node: str, strict: bool = False) -> dict[str, Any]:
     """``NAME:=VALUE`` options of one node, every name and value checked against its table.
 
     Parameters
@@ -176,6 +176,8 @@ def check_param_pairs(option: str, items: Iterable[str], node: str) -> dict[str,
         The ``NAME:=VALUE`` texts (VALUE in YAML).
     node : str
         The node (a key of :data:`~ifoadrc_ros.tables.NODE_SPECS`).
+    strict : bool, optional
+        rclpy reads the values itself (``--ros-args -p``): an integer for a double is refused.
 
     Returns
     -------
@@ -198,7 +200,7 @@ def check_param_pairs(option: str, items: Iterable[str], node: str) -> dict[str,
             value = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise not_allowed(option, item, f"VALUE is not YAML ({cap_message(exc, 80)})") from None
-        value, reason = _reason(node, specs, name, value)
+        value, reason = _reason(node, specs, name, value, strict)
         if reason:
             raise not_allowed(option, item, reason)
         out[name] = value
@@ -236,7 +238,8 @@ def _sections(doc: Any, where: str) -> Iterable[tuple[str, Any]]:
         yield from _sections(value, f"{where}/{key.strip('/')}")
 
 
-def check_params_file(option: str, path: str, nodes: Iterable[str]) -> list[str]:
+def check_params_file(option: str, path: str, nodes: Iterable[str],
+                      aliases: Mapping[str, str] | None = None) -> list[str]:
     """Check a ROS parameter file against the tables of the nodes it is given to.
 
     A section for a node by name (``/plant``, ``/**/controller``) must name parameters of that
@@ -252,6 +255,8 @@ def check_params_file(option: str, path: str, nodes: Iterable[str]) -> list[str]
         The file.
     nodes : iterable of str
         The executables the file is given to (keys of :data:`~ifoadrc_ros.tables.NODE_SPECS`).
+    aliases : mapping of str to str, optional
+        Node name -> executable for renamed nodes (``-r __node:=rec``: ``{"rec": "recorder"}``).
 
     Returns
     -------
@@ -282,6 +287,7 @@ def check_params_file(option: str, path: str, nodes: Iterable[str]) -> list[str]
             raise not_allowed(option, path, f"{key}: ros__parameters must be a mapping NAME: VALUE, "
                                             f"not a value of type {type(params).__name__}")
         base = key.rstrip("/").rsplit("/", 1)[-1]
+        base = (aliases or {}).get(base, base)
         named = base in NODE_SPECS
         targets = (base,) if named else tuple(n for n in nodes if fnmatch.fnmatchcase(n, base))
         if not targets:
@@ -296,4 +302,67 @@ def check_params_file(option: str, path: str, nodes: Iterable[str]) -> list[str]
             for _, reason in (known if not named else [(n, r) for n, (_, r) in results]):
                 if reason:
                     raise not_allowed(option, path, f"{key}: {reason}")
+    return warnings
+
+
+_NODE_REMAP = re.compile(r"(?:([^:=]+):)?__node:=(.+)\Z")
+
+
+def _ros_tokens(argv: Sequence[str]) -> list[str]:
+    """The ROS arguments of a command line: every ``--ros-args ... [--]`` block."""
+    out, inside = [], False
+    for tok in argv:
+        if tok == "--ros-args":
+            inside = True
+        elif inside and tok == "--":
+            inside = False
+        elif inside:
+            out.append(tok)
+    return out
+
+
+def check_ros_args(executables: Sequence[str], argv: Sequence[str]) -> list[str]:
+    """Check a node process's ``--ros-args`` against the tables of its nodes before rclpy reads them.
+
+    ``--params-file F`` as :func:`check_params_file` (a section for one of the nodes, also under a
+    name given by ``-r __node:=NAME``, is strict; a wildcard section only warns about names no node
+    has), ``-p NAME:=VALUE`` as :func:`check_param_pairs` with rclpy's types (``-p`` reaches every
+    node of the process: a name none of them has is refused). Other ROS arguments are rclpy's.
+
+    Parameters
+    ----------
+    executables : sequence of str
+        The process's nodes (keys of :data:`~ifoadrc_ros.tables.NODE_SPECS`).
+    argv : sequence of str
+        The command line (``sys.argv``).
+
+    Returns
+    -------
+    list of str
+        Warnings, one line each.
+
+    Raises
+    ------
+    ValueError
+        One line naming the argument, the value and the rule.
+    """
+    tokens = _ros_tokens(argv)
+    pairs, files, aliases = [], [], {}
+    for flag, value in zip(tokens, tokens[1:] + [""]):
+        if flag in ("-p", "--param"):
+            pairs.append(value)
+        elif flag == "--params-file":
+            files.append(value)
+        elif flag in ("-r", "--remap"):
+            m = _NODE_REMAP.match(value)
+            if m and len(executables) == 1:
+                aliases[m.group(2)] = executables[0]
+    for item in pairs:
+        name = item.split(":=", 1)[0].strip()
+        owners = [n for n in executables if name in by_name(NODE_SPECS[n]) or _builtin(name)]
+        for node in owners or executables[:1]:
+            check_param_pairs("-p", [item], node, strict=True)
+    warnings: list[str] = []
+    for f in files:
+        warnings += check_params_file("--params-file", f, executables, aliases)
     return warnings

@@ -14,7 +14,8 @@ __all__ = ["main"]
 
 def main(argv: list[str] | None = None) -> int:
     """Run plant and controller in one process until the plant finishes or a signal; the exit code."""
-    return run_nodes(lambda stop: [ControllerNode(stop), PlantNode(stop)], sys.argv if argv is None else argv)
+    return run_nodes(lambda stop: [ControllerNode(stop), PlantNode(stop)], sys.argv if argv is None else argv,
+                     executables=("controller", "plant"))
 
 
 if __name__ == "__main__":

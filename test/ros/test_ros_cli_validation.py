@@ -133,3 +133,49 @@ def test_stack_entry_point_refuses_before_any_process(cwd):
     r = run_cli(["stack", "--duration", "-1"], cwd, in_process=False)
     assert_refused(r, "--duration", "-1")
     assert "[stack] started" not in r.stderr
+
+
+#: (executable, ROS arguments after --ros-args, text of the one refused line) for a node process
+NODE_CASES = [
+    ("plant", ["--params-file", "unknown_named.yaml"], "has no parameter 'no_such'"),
+    ("plant", ["--params-file", "unknown_nested.yaml"], "plant has no parameter 'motor.no_such'"),
+    ("plant", ["--params-file", "list.yaml"], "must be a mapping of node names to ros__parameters, not a list"),
+    ("plant", ["--params-file", "wrong_type.yaml"], "rate_hz='fast' is not allowed: expected a float"),
+    ("controller", ["--params-file", "integer_for_double.yaml"], "rclpy refuses an integer for a double"),
+    ("plant", ["-p", "no_such:=1"], "-p='no_such:=1' is not allowed: plant has no parameter 'no_such'"),
+    ("controller", ["-p", "omega_o:=700"], "omega_o=700 is not allowed: expected a float (write 700.0"),
+    ("recorder", ["-r", "__node:=rec", "--params-file", "rec_section.yaml"], "/rec: recorder has no parameter 'bogus'"),
+    ("replay", ["-p", "no_such:=1"], "replay has no parameter 'no_such'"),
+    ("composed", ["-p", "no_such:=1"], "controller+plant: -p='no_such:=1' is not allowed"),
+]
+
+
+@pytest.mark.parametrize("node, ros_args, text", NODE_CASES, ids=[f"{c[0]} {' '.join(c[1])}" for c in NODE_CASES])
+def test_node_refuses_bad_ros_arguments_in_one_line(node, ros_args, text, cwd, capsys, monkeypatch):
+    """A node executable checks its ``--ros-args`` before rclpy starts: exit 2, one stderr line
+    naming the argument (before, rclpy printed a traceback or ignored an unknown name)."""
+    import importlib
+
+    (cwd / "rec_section.yaml").write_text("/rec:\n  ros__parameters:\n    bogus: 1\n")
+    monkeypatch.chdir(cwd)
+    main = importlib.import_module(f"ifoadrc_ros.{node}").main
+    assert main([node, "--ros-args", *ros_args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and text in err and "Traceback" not in err, err
+
+
+def test_node_warns_about_wildcard_names_and_reports_rclpy_refusals_in_one_line(cwd, capsys, monkeypatch):
+    """A name no node has in a ``/**`` section is a warning; what only rcl can refuse (a node name
+    with a space) is still one line, exit 2."""
+    from ifoadrc_ros import plant
+    from ifoadrc_ros._runtime import check_arguments
+
+    wild = cwd / "wild.yaml"
+    wild.write_text("/**:\n  ros__parameters:\n    use_sim_time: true\n    other_pkg_gain: 2.0\n")
+    assert check_arguments(("plant",), ["plant", "--ros-args", "--params-file", str(wild), "--", "x"])
+    err = capsys.readouterr().err
+    assert err == f"plant: warning: --params-file={str(wild)!r}: /**: no node of plant has parameter 'other_pkg_gain'\n"
+    monkeypatch.chdir(cwd)
+    assert plant.main(["plant", "--ros-args", "-r", "__node:=a b"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("plant: ") and "__node:=a b" in err and "Traceback" not in err, err
