@@ -38,7 +38,7 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
         Builds the node (``SystemExit("<one line>")`` on bad input: printed, exit code 2).
     work : callable
         ``work(node, executor, stop)``: the node's loop, until ``stop`` (a ``StopFlag``
-        set by SIGINT/SIGTERM) is set or the work is done.
+        set by SIGINT/SIGTERM) is set or the work is done; may return the exit code.
     argv : sequence of str, optional
         Command line (default ``sys.argv``).
     usage : tuple, optional
@@ -64,11 +64,12 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
         print(cap_message(f"{label}: {exc}"), file=sys.stderr)
         return 2
     node = None
+    code = 0
     try:
         node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        work(node, executor, stop)
+        code = work(node, executor, stop) or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ROS_INPUT_ERRORS as exc:  # a parameter override rclpy refuses (type, name)
@@ -87,4 +88,4 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
             node.destroy_node()
         rclpy.try_shutdown()
         STOP.restore()
-    return 0
+    return code

@@ -24,6 +24,9 @@ recorder``).
   ``new_parameters`` on ``/ifoadrc/parameter_snapshot``, see ``ifoadrc_core.bags._params``).
 * The bag is finalized on SIGINT/SIGTERM; chunks reach the OS when full or every
   ``flush_period_s``, so after SIGKILL ``ifoadrc bag repair`` recovers all but the open chunk.
+* A write error (a full disk) stops the recording: the file is closed as it is, and one line says
+  how many of the received messages the complete chunks on disk keep; exit code 1; ``ifoadrc bag
+  repair`` finishes the bag once there is space.
 """
 from __future__ import annotations
 
@@ -47,7 +50,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Bool
 
 from ifoadrc_core.bags import (
-    SNAPSHOT_TOPIC, BagError, BagWriter, QosProfile, encode_parameter_event)
+    SNAPSHOT_TOPIC, BagError, BagWriter, QosProfile, encode_parameter_event, open_bag)
+from ifoadrc_core.validation import cap_message
 
 from ._bag_node import run_bag_node
 from ._node_parameters import declare_checked
@@ -141,6 +145,7 @@ class Recorder(Node):
                                      use_global_arguments=False,
                                      start_parameter_services=False, enable_rosout=False)
         self._closed = False
+        self._write_error: OSError | None = None
         self._snapshot_pending = {self.resolve_topic_name(n) if not n.startswith("/") else n:
                                   None for n in p("snapshot_nodes") if n}
         self._snapshot_deadline = time.monotonic() + float(p("snapshot_timeout_s"))
@@ -241,8 +246,9 @@ class Recorder(Node):
                 count += 1
         return count
 
-    def run(self, executor, stop, poll_period_s: float | None = None) -> None:
-        """Record until ``stop`` is set (SIGINT/SIGTERM) or the context shuts down."""
+    def run(self, executor, stop, poll_period_s: float | None = None) -> int:
+        """Record until ``stop`` is set (SIGINT/SIGTERM) or the context shuts down; the exit code
+        (1 after a write error such as a full disk, 0 otherwise)."""
         p = lambda name: float(self.get_parameter(name).value)
         poll = p("poll_period_s") if poll_period_s is None else poll_period_s
         periods = {"spin": 0.02, "discover": p("discovery_period_s"), "flush": p("flush_period_s"),
@@ -250,16 +256,24 @@ class Recorder(Node):
         due = dict.fromkeys(periods, 0.0)
         actions = {"spin": lambda: executor.spin_once(timeout_sec=0.0), "discover": self._discover,
                    "flush": self.bag.flush, "status": self._status, "snapshot": self._snapshot_step}
-        while not stop.is_set() and rclpy.ok():
-            taken = sum(self._drain(t) for t in list(self._topics.values()))
-            now = time.monotonic()
-            for name, period in periods.items():
-                if period > 0 and now >= due[name]:
-                    if name != "snapshot" or self._snapshot_pending:
-                        actions[name]()
-                    due[name] = now + period
-            if not taken:
-                time.sleep(poll)
+        try:
+            while not stop.is_set() and rclpy.ok():
+                taken = sum(self._drain(t) for t in list(self._topics.values()))
+                now = time.monotonic()
+                for name, period in periods.items():
+                    if period > 0 and now >= due[name]:
+                        if name != "snapshot" or self._snapshot_pending:
+                            actions[name]()
+                        due[name] = now + period
+                if not taken:
+                    time.sleep(poll)
+        except OSError as exc:  # disk full, I/O error: stop writing, keep what is on disk (close())
+            self._write_error = exc
+            self.get_logger().error(cap_message(
+                f"writing {self.bag.path} failed ({exc.strerror or exc}) after {self.bag.message_count} messages: "
+                "recording stopped"))
+            return 1
+        return 0
 
     def _write(self, t: _Topic, data: bytes, info: dict) -> None:
         if t.channel is None:
@@ -331,11 +345,32 @@ class Recorder(Node):
         self.get_logger().info(f"{count} messages ({rate:.0f}/s), {self.dropped} dropped, "
                                f"{self.bag.bytes_written / 1e6:.1f} MB")
 
+    def _close_failed(self) -> str:
+        """After a write error: close the file as it is and say what the disk kept (complete chunks,
+        read back as ``ifoadrc bag repair`` would)."""
+        try:
+            self.bag.abort()
+        except OSError:
+            pass
+        self._io.destroy_node()
+        received = sum(t.received for t in self._topics.values())
+        try:
+            with open_bag(self.bag.path, tolerant=True) as bag:
+                kept, chunks = bag.message_count, len(bag.contents.chunks)
+        except BagError:
+            kept, chunks = 0, 0
+        exc = self._write_error
+        return cap_message(f"recorder: writing {self.bag.path} failed ({exc.strerror or exc}): kept {kept} of "
+                           f"{received} messages received, in {chunks} complete chunks; the bag is unfinished: "
+                           f"free space, then 'ifoadrc bag repair {self.bag.path}' finishes it")
+
     def close(self) -> str:
         """Finalize the bag (idempotent) and destroy the hidden node; returns the summary."""
         if self._closed:
             return ""
         self._closed = True
+        if self._write_error is not None:
+            return self._close_failed()
         for t in self._topics.values():
             try:
                 self._drain(t)  # whatever arrived before the shutdown
@@ -350,7 +385,11 @@ class Recorder(Node):
                 self.bag.custom_data[f"ifoadrc.missed_at_start.{t.name}"] = str(t.missed_at_start)
         self.bag.custom_data["ifoadrc.dropped"] = str(self.dropped)
         self.bag.custom_data["ifoadrc.missed_at_start"] = str(missed)
-        self.bag.close()
+        try:
+            self.bag.close()
+        except OSError as exc:  # the disk filled while finishing
+            self._write_error = exc
+            return self._close_failed()
         self._io.destroy_node()
         counts = self.bag.topic_counts()
         return (f"recorder: wrote {self.bag.path}: {sum(counts.values())} messages on "

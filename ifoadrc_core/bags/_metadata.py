@@ -194,12 +194,17 @@ def build_metadata(*, relative_file: str, topics: list[TopicRecord], starting_ti
 
 
 def write_metadata(bag_dir: Path, metadata: dict[str, Any]) -> Path:
-    """Write ``metadata.yaml`` atomically (temporary file, then rename)."""
+    """Write ``metadata.yaml`` atomically (temporary file, then rename; after a failure such as a
+    full disk the temporary file is removed and the old ``metadata.yaml``, if any, is unchanged)."""
     path = Path(bag_dir) / METADATA_FILE
     tmp = path.with_name(METADATA_FILE + ".tmp")
-    tmp.write_text(yaml.safe_dump(metadata, sort_keys=False, default_flow_style=False),
-                   encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(yaml.safe_dump(metadata, sort_keys=False, default_flow_style=False),
+                       encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 

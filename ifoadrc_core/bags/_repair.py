@@ -190,8 +190,12 @@ def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
     tmp = mcap_path.with_name(mcap_path.name + ".repairing")
     if tmp.exists():
         tmp.unlink()
-    out = McapFileWriter(tmp, compression=(contents.chunks[0].compression or "none")
-                         if contents.chunks else "zstd", library="ifoadrc repair")
+    try:  # the writer's header may already hit a full disk
+        out = McapFileWriter(tmp, compression=(contents.chunks[0].compression or "none")
+                             if contents.chunks else "zstd", library="ifoadrc repair")
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     try:
         schema_map = {sid: out.add_schema(s.name, s.encoding, s.data)
                       for sid, s in sorted(contents.schemas.items())}

@@ -4,7 +4,9 @@
 * ``check``: decompress and CRC-check every chunk, decode every message with rosbags, compare
   with ``metadata.yaml``; exit 1 with one line naming the file and the problem if anything fails.
 * ``repair``: make a SIGKILLed or damaged bag readable again (every complete chunk is kept;
-  ``--no-backup`` deletes the damaged original instead of keeping ``*.mcap.damaged``).
+  ``--no-backup`` deletes the damaged original instead of keeping ``*.mcap.damaged``). A repair
+  that fails (a full disk) removes its ``*.repairing`` / ``metadata.yaml.tmp`` files and leaves the
+  bag as it was; the one error line says so.
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ import sys
 from datetime import datetime, timezone
 
 from ifoadrc_core.bags import ROOT_KEY, BagError, open_bag, repair_bag
+from ifoadrc_core.validation import cap_message
 
 
 def _info(path: str, tolerant: bool) -> int:
@@ -77,10 +80,12 @@ def main(argv: list[str]) -> int:
         print(report.summary())
         return 0
     except BagError as exc:
-        print(f"ifoadrc bag {args.verb}: {exc}", file=sys.stderr)
+        print(cap_message(f"ifoadrc bag {args.verb}: {exc}"), file=sys.stderr)
         return 1
-    except OSError as exc:
-        print(f"ifoadrc bag {args.verb}: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    except OSError as exc:  # e.g. a full disk: repair removed its partial output, the bag is as it was
+        kept = "; the bag is unchanged (the partial repair output was removed)" if args.verb == "repair" else ""
+        print(cap_message(f"ifoadrc bag {args.verb}: {exc.filename or args.bag}: {exc.strerror or exc}{kept}"),
+              file=sys.stderr)
         return 1
 
 
