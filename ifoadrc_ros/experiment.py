@@ -34,8 +34,8 @@ from typing import Any
 
 from ifoadrc_core.scoring import Scores, ScoringError, run_from_bag, score_run
 from ifoadrc_core.studies.score import annotate_rows, markdown_tables, write_outputs
-from ifoadrc_core.validation import OptionParser, number_option, path_option
-from ifoadrc_ros.protocol import Protocol, ProtocolError, load_protocol
+from ifoadrc_core.validation import OptionParser, cap_message, number_option, path_option
+from ifoadrc_ros.protocol import MAX_RUNS, Protocol, ProtocolError, load_protocol
 
 from ._experiment_twin import controller_start_values, plant_start_values, twin_run
 from .plant_params import PLANT_SPECS
@@ -156,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=30.0, help="seconds a stack gets to start (default 30)")
     p.add_argument("--retries", type=number_option("--retries", "an integer >= 0", lambda v: v >= 0, integer=True),
                    default=1, help="attempts more for a failed run (default 1)")
+    p.add_argument("--max-runs", type=number_option("--max-runs", "an integer >= 1", lambda v: v >= 1, integer=True),
+                   default=MAX_RUNS, help=f"most runs a protocol may have (default {MAX_RUNS}; more must be asked for)")
     p.add_argument("--no-figures", action="store_true", help="do not write PNG step responses")
     p.add_argument("--force", action="store_true",
                    help="replace the bags and logs of earlier runs of the same names in --out")
@@ -177,7 +179,7 @@ def main(argv: list[str]) -> int:
     """
     args = build_parser().parse_args(argv)
     try:
-        protocol = load_protocol(args.protocol)
+        protocol = load_protocol(args.protocol, max_runs=args.max_runs)
         problem = _check_plant(protocol, args.in_process)
         if problem:
             raise ProtocolError(problem)
@@ -185,7 +187,7 @@ def main(argv: list[str]) -> int:
             controller_start_values(protocol)
             plant_start_values(protocol)
     except (ProtocolError, ValueError) as exc:
-        print(f"ifoadrc experiment: {exc}", file=sys.stderr)
+        print(cap_message(f"ifoadrc experiment: {exc}"), file=sys.stderr)
         return 2
     try:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -194,8 +196,8 @@ def main(argv: list[str]) -> int:
         return 2
     runs = [r for r in protocol.runs() if not args.only or any(s in r.name for s in args.only)]
     if not runs:
-        print(f"ifoadrc experiment: --only {' '.join(args.only)} matches no run of {protocol.source} "
-              f"(runs: {', '.join(r.name for r in protocol.runs())})", file=sys.stderr)
+        print(cap_message(f"ifoadrc experiment: --only {' '.join(args.only)} matches no run of {protocol.source} "
+                          f"(runs: {', '.join(r.name for r in protocol.runs())})"), file=sys.stderr)
         return 2
     if args.force:
         for r in runs:

@@ -43,7 +43,7 @@ from ifoadrc_core.plants import MOTOR_60ST_M00630C
 from ifoadrc_core.validation import ALGORITHMS
 
 __all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "load_protocol",
-           "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS"]
+           "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS", "MAX_RUNS", "MAX_PROTOCOL_BYTES"]
 
 PLANTS = ("pmsm", "lti")
 #: Base gains when the file gives none: Section VI (pmsm) and Section V (lti) of the paper.
@@ -52,6 +52,11 @@ DEFAULT_GAINS: dict[str, dict[str, dict[str, float]]] = {
     "lti": {"io": {"kp": 1559.83, "kd_s": 0.0199}, "fo": {"kp": 356.0}, "ifo": {"kp": 356.0}},
 }
 _DEFAULT_RATE = {"pmsm": 16000.0, "lti": 8000.0}
+#: runs (algorithms x gain_scales) a protocol may have unless the caller allows more
+#: (``ifoadrc experiment --max-runs N``); refused before the gain scales are checked one by one
+MAX_RUNS = 100
+#: size of a protocol file read at all (a protocol is a few kB; a huge file is refused before YAML parsing)
+MAX_PROTOCOL_BYTES = 1 << 20
 _REFERENCE_UNIT = {"pmsm": "r/min", "lti": "units of y"}
 _FIELDS = ("name", "description", "plant", "rate_hz", "duration_s", "algorithms", "gain_scales", "gains",
            "reference", "load", "controller", "plant_params")
@@ -297,7 +302,7 @@ def _profile(c: _Checker, path: str, raw: Any, duration_s: float, *, first_at_ze
     return ProfileSpec(initial, tuple(steps))
 
 
-def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
+def parse_protocol(doc: Any, source: str = "<protocol>", max_runs: int = MAX_RUNS) -> Protocol:
     """Validate a loaded YAML document (see the module docstring).
 
     Parameters
@@ -306,6 +311,8 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
         The document as loaded by ``yaml.safe_load``.
     source : str
         Name of its file, for the error messages.
+    max_runs : int, optional
+        Most runs (algorithms x gain_scales) accepted (default :data:`MAX_RUNS`).
 
     Returns
     -------
@@ -339,8 +346,12 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
             c.fail(f"algorithms[{i}]", a, f"choose from {', '.join(ALGORITHMS)}")
     if len(set(algs)) != len(algs):
         c.fail("algorithms", algs, "each algorithm at most once")
-    scales = [c.number(f"gain_scales[{i}]", k, 0.01, 100.0) for i, k in enumerate(c.listing("gain_scales",
-                                                                                            d["gain_scales"]))]
+    raw_scales = c.listing("gain_scales", d["gain_scales"])
+    if len(algs) * len(raw_scales) > max_runs:
+        raise ProtocolError(f"{source}: {len(algs)} algorithms x {len(raw_scales)} gain_scales = "
+                            f"{len(algs) * len(raw_scales)} runs is more than max_runs={max_runs}: split the "
+                            "protocol, or allow it explicitly (ifoadrc experiment --max-runs N)")
+    scales = [c.number(f"gain_scales[{i}]", k, 0.01, 100.0) for i, k in enumerate(raw_scales)]
     if len(set(scales)) != len(scales):
         c.fail("gain_scales", d["gain_scales"], "each gain scale at most once")
     graw = c.mapping("gains", d.get("gains"), ALGORITHMS)
@@ -385,13 +396,15 @@ def parse_protocol(doc: Any, source: str = "<protocol>") -> Protocol:
                     controller=controller, plant_params=plant_params, description=desc.strip(), source=source)
 
 
-def load_protocol(path: Path | str) -> Protocol:
-    """Read and validate a protocol file.
+def load_protocol(path: Path | str, max_runs: int = MAX_RUNS) -> Protocol:
+    """Read and validate a protocol file (at most :data:`MAX_PROTOCOL_BYTES`).
 
     Parameters
     ----------
     path : Path or str
         The YAML file.
+    max_runs : int, optional
+        See :func:`parse_protocol`.
 
     Returns
     -------
@@ -404,6 +417,9 @@ def load_protocol(path: Path | str) -> Protocol:
     """
     p = Path(path)
     try:
+        if p.is_file() and p.stat().st_size > MAX_PROTOCOL_BYTES:
+            raise ProtocolError(f"{p}: {p.stat().st_size} bytes is more than a protocol file may have "
+                                f"({MAX_PROTOCOL_BYTES} bytes)")
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ProtocolError(f"{p}: no such file") from None
@@ -421,4 +437,4 @@ def load_protocol(path: Path | str) -> Protocol:
     if doc is None:
         raise ProtocolError(f"{p}: the file is empty: a protocol needs at least algorithms, gain_scales, "
                             "duration_s and reference")
-    return parse_protocol(doc, str(p))
+    return parse_protocol(doc, str(p), max_runs)
