@@ -21,7 +21,7 @@ from .parameters import Spec, by_name, check_value
 from .tables import NODE_SPECS
 
 __all__ = ["ROS_BUILTIN_PARAMETERS", "NAMESPACE_MAX_LENGTH", "check_namespace", "check_node_name",
-           "parameter_value", "check_param_pairs", "check_params_file", "check_ros_args"]
+           "parameter_value", "check_param_pairs", "check_params_file", "check_ros_args", "params_file_values"]
 
 #: parameters every rclpy node may receive besides its table (``qos_overrides.*`` too)
 ROS_BUILTIN_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
@@ -236,6 +236,34 @@ def _sections(doc: Any, where: str) -> Iterable[tuple[str, Any]]:
             raise ValueError(f"{key}: a node name maps to ros__parameters: {{NAME: VALUE}}, "
                              f"not a value of type {type(value).__name__}")
         yield from _sections(value, f"{where}/{key.strip('/')}")
+
+
+def params_file_values(path: str, node: str) -> dict[str, Any]:
+    """The values a (checked) parameter file gives one node: every section matching it (a wildcard
+    or its name), in file order, later entries winning.
+
+    Parameters
+    ----------
+    path : str
+        A file :func:`check_params_file` accepted.
+    node : str
+        The executable (a key of :data:`~ifoadrc_ros.tables.NODE_SPECS`).
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` (values as rclpy will take them).
+    """
+    doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    specs = by_name(NODE_SPECS[node])
+    out: dict[str, Any] = {}
+    for key, params in _sections(doc, ""):
+        base = key.rstrip("/").rsplit("/", 1)[-1]
+        if base == node or (base not in NODE_SPECS and fnmatch.fnmatchcase(node, base)):
+            for name, value in _flatten(params):
+                if name in specs:
+                    out[name] = parameter_value(specs[name], value, strict=True)
+    return out
 
 
 def check_params_file(option: str, path: str, nodes: Iterable[str],

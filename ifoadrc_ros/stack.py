@@ -31,12 +31,16 @@ from typing import Any
 
 import yaml
 
+from ifoadrc_core.plants import load_motor_yaml
 from ifoadrc_core.validation import OptionParser, cap_message, check_writable_dir, number_option, usage_error
 
 from ._signals import StopFlag
-from .cli_checks import check_namespace, check_param_pairs, check_params_file
-from .plant_params import PLANT_SPECS
+from .cli_checks import check_namespace, check_param_pairs, check_params_file, params_file_values
+from .controller_params import controller_config, stability_reason
+from .parameters import by_name, find_motor_file, with_motor_defaults
+from .plant_params import PLANT_SPECS, plant_models
 from .processes import ProcessGroup
+from .tables import NODE_SPECS
 from .topics import CLOCK, recorder_topics, stack_clock
 
 __all__ = ["main", "build_parser", "node_commands", "validate"]
@@ -112,7 +116,52 @@ def validate(args: argparse.Namespace) -> list[str]:
     for option, path in (("--log-dir", args.log_dir), ("--record", args.record)):
         if path:
             check_writable_dir(option, path)
+    _check_start_values(args)
     return warnings
+
+
+def _check_start_values(args: argparse.Namespace) -> None:
+    """The nodes' start configuration as a whole (each value was checked alone): the controller's
+    configuration and discrete-time stability check, the plant's motor; ``ValueError`` naming the
+    options it comes from (a set each node would refuse at start, after the processes started)."""
+    plant, ctrl = _stack_values(args)
+    sources = " ".join([f"--params-file {f}" for f in args.params_file]
+                       + [f"--{n}-param {p}" for n in ("plant", "controller") for p in getattr(args, f"{n}_param")])
+    for node, own, build in (("controller", ctrl, _controller_start), ("plant", plant, _plant_start)):
+        values = {s.name: s.default for s in NODE_SPECS[node]}
+        for f in args.params_file:
+            values.update(params_file_values(f, node))
+        values.update(own)
+        try:
+            build(values)
+        except ValueError as exc:
+            raise ValueError(f"{node} start parameters ({sources or 'defaults'}) refused: "
+                             f"{exc}") from None
+
+
+def _motor(values: dict[str, Any], node: str) -> dict[str, Any]:
+    """``values`` with the ``motor.*`` defaults of ``motor_file`` (explicit values still win)."""
+    if not values.get("motor_file"):
+        return values
+    from ._node_parameters import _config_dirs  # the package's config/ (ROS message imports: on use only)
+
+    motor = load_motor_yaml(find_motor_file(values["motor_file"], _config_dirs()))
+    defaults = {s.name: s.default for s in with_motor_defaults(NODE_SPECS[node], motor)}
+    explicit = {k: v for k, v in values.items() if v != by_name(NODE_SPECS[node])[k].default}
+    return {**defaults, **explicit}
+
+
+def _controller_start(values: dict[str, Any]) -> None:
+    v = _motor(values, "controller")
+    cfg = controller_config(v)
+    if v["stability_check"]:
+        reason = stability_reason(v, cfg)
+        if reason:
+            raise ValueError(reason)
+
+
+def _plant_start(values: dict[str, Any]) -> None:
+    plant_models(_motor(values, "plant"))
 
 
 def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[str]]:
@@ -145,8 +194,8 @@ def node_commands(args: argparse.Namespace, params_path: str) -> dict[str, list[
     return cmds
 
 
-def _write_params(args: argparse.Namespace, path: str) -> None:
-    ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
+def _stack_values(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(plant, controller) parameters the stack sets itself (its generated parameter file)."""
     plant: dict[str, Any] = {"timing": args.timing} if args.timing else {}
     ctrl: dict[str, Any] = {"timing": args.timing} if args.timing else {}
     if args.duration:
@@ -158,6 +207,12 @@ def _write_params(args: argparse.Namespace, path: str) -> None:
         plant["start_on"] = "recorder/ready"
     plant.update(check_param_pairs("--plant-param", args.plant_param, "plant"))
     ctrl.update(check_param_pairs("--controller-param", args.controller_param, "controller"))
+    return plant, ctrl
+
+
+def _write_params(args: argparse.Namespace, path: str) -> None:
+    ns = "/" + args.namespace.strip("/") if args.namespace.strip("/") else ""
+    plant, ctrl = _stack_values(args)
     doc = {f"{ns}/plant": {"ros__parameters": plant}, f"{ns}/controller": {"ros__parameters": ctrl}}
     if args.record:
         doc[f"{ns}/recorder"] = {"ros__parameters": {"output": str(Path(args.record).resolve()),

@@ -114,7 +114,10 @@ def test_params_file_rules(tmp_path):
 
 @pytest.mark.parametrize("path", sorted((ROOT / "config").glob("servo_*.yaml")), ids=lambda p: p.name)
 def test_shipped_params_files_pass(path):
+    from ifoadrc_ros.stack import build_parser, validate
+
     assert check_params_file("--params-file", str(path), ("plant", "controller", "recorder")) == []
+    assert validate(build_parser().parse_args(["--params-file", str(path)])) == []  # the start set too
 
 
 def test_valid_names_and_pairs():
@@ -179,3 +182,19 @@ def test_node_warns_about_wildcard_names_and_reports_rclpy_refusals_in_one_line(
     assert plant.main(["plant", "--ros-args", "-r", "__node:=a b"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("plant: ") and "__node:=a b" in err and "Traceback" not in err, err
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--params-file", "gamma_rule.yaml"], "controller start parameters (--params-file gamma_rule.yaml) refused: "
+                                           "gamma=0.55 is out of range"),
+    (["--params-file", "unstable_loop.yaml"], "rule 'discrete-time closed-loop stability'"),
+    (["--controller-param", "gamma:=0.6"], "(--controller-param gamma:=0.6) refused: gamma=0.6 is out of range"),
+], ids=["gamma rule", "unstable loop", "gamma pair"])
+def test_stack_refuses_a_start_set_the_nodes_would_refuse(args, text, cwd):
+    """Every value in range, the set as a whole not (the FO-ESO's gamma rule, an unstable loop):
+    refused before any process starts (before, the controller started and exited, the stack with it)."""
+    (cwd / "gamma_rule.yaml").write_text("/controller:\n  ros__parameters:\n    gamma: 0.55\n")
+    (cwd / "unstable_loop.yaml").write_text("/**:\n  ros__parameters:\n    omega_o: 20000.0\n    gain_scale: 30.0\n")
+    r = run_cli(["stack", *args, "--duration", "0.01"], cwd)
+    line = assert_refused(r, args[0], args[1].split(":=")[0])
+    assert text in line and "[stack] started" not in r.stderr, line
