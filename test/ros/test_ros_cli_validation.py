@@ -189,7 +189,9 @@ def test_node_warns_about_wildcard_names_and_reports_rclpy_refusals_in_one_line(
                                            "gamma=0.55 is out of range"),
     (["--params-file", "unstable_loop.yaml"], "rule 'discrete-time closed-loop stability'"),
     (["--controller-param", "gamma:=0.6"], "(--controller-param gamma:=0.6) refused: gamma=0.6 is out of range"),
-], ids=["gamma rule", "unstable loop", "gamma pair"])
+    (["--controller-param", "motor_file:=/nonexistent/motor.yaml"],
+     "motor_file='/nonexistent/motor.yaml' is not allowed: no such file"),
+], ids=["gamma rule", "unstable loop", "gamma pair", "motor file"])
 def test_stack_refuses_a_start_set_the_nodes_would_refuse(args, text, cwd):
     """Every value in range, the set as a whole not (the FO-ESO's gamma rule, an unstable loop):
     refused before any process starts (before, the controller started and exited, the stack with it)."""

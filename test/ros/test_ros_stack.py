@@ -46,13 +46,14 @@ def test_signal_stops_every_process(ros_procs, sig):
 
 
 def test_stack_reports_failing_node(ros_procs):
-    """A node that cannot start (a motor file that does not exist: the stack's option checks
-    cannot know) ends the stack with its exit code and one line naming the parameter."""
-    child = ros_procs.start("stack", stack_cmd("--controller-param", "motor_file:=/nonexistent/motor.yaml"),
+    """A node that cannot start (a reference above the rated speed: the node's own check, which the
+    stack's start-set check does not repeat) ends the stack with its exit code and one line naming
+    the parameter."""
+    child = ros_procs.start("stack", stack_cmd("--controller-param", "reference.values_rpm:=[5000.0]"),
                             stderr=subprocess.PIPE)
     rc = child.popen.wait(timeout=25)
     err = child.popen.stderr.read()
-    assert rc != 0 and "controller: motor_file='/nonexistent/motor.yaml' is not allowed" in err
+    assert rc != 0 and "controller: reference.values_rpm=5000.0 is out of range" in err
     assert "Traceback" not in err
     assert "plant" in err
 
