@@ -78,7 +78,7 @@ def run_bag_node(factory: Callable[[], Node], work: Callable[[Node, object, Stop
     except SystemExit as exc:
         if isinstance(exc.code, int) or exc.code is None:
             raise
-        print(exc, file=sys.stderr)
+        print(cap_message(str(exc)), file=sys.stderr)
         return 2
     finally:
         if node is not None:

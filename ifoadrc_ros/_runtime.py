@@ -169,6 +169,9 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
         except ROS_INPUT_ERRORS as exc:
             print(cap_message(f"{label}: {exc}"), file=sys.stderr)
             return 2
+        except ValueError as exc:  # a start set a node refuses (configuration, stability): one line
+            print(cap_message(f"{label}: {exc}"), file=sys.stderr)
+            return 1
         ex = make_executor(executor)
         for node in nodes:
             ex.add_node(node)
@@ -231,7 +234,7 @@ def node_main(executable: str, summary: str, specs, node_class, argv: Sequence[s
         try:
             return [node_class(stop)]
         except ValueError as exc:  # a parameter the node cannot start with: one line, no traceback
-            raise SystemExit(f"{executable}: {exc}") from None
+            raise SystemExit(cap_message(f"{executable}: {exc}")) from None
 
     return run_nodes(build, args)
 

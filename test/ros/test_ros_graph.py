@@ -171,3 +171,13 @@ stack's clock."""
     finally:
         ex.shutdown(timeout_sec=1.0)
         probe.destroy_node()
+
+
+def test_composed_process_refuses_an_unstable_start_set_in_one_line(ros_env, capsys):
+    """Both nodes in one process (``ifoadrc stack --composed``) with a γ the FO/IFO-ESO rule
+    refuses: one line, exit 1 (before, a traceback)."""
+    from ifoadrc_ros import composed
+
+    assert composed.main(["composed", "--ros-args", "-p", "gamma:=0.55"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("controller+plant: gamma=0.55 is out of range"), err
