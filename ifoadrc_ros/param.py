@@ -136,9 +136,10 @@ class ParamClient:
             if d is not None and not d.dynamic_typing and d.type != ParameterType.PARAMETER_NOT_SET:
                 pv = _as_declared(pv, d.type)
                 if pv.type != d.type:
+                    hint = _WRITE.get(d.type, "write a value of its type")
                     return False, cap_message(
                         f"{name} is {_a(_TYPE_NAMES.get(d.type, 'unknown'))} parameter; {text!r} is "
-                        f"{_a(_TYPE_NAMES.get(pv.type, 'unknown'))} ({_WRITE.get(d.type, 'write a value of its type')})")
+                        f"{_a(_TYPE_NAMES.get(pv.type, 'unknown'))} ({hint})")
             msgs.append(ParameterMsg(name=name, value=pv))
         res = self._call(self._client(node_name).set_parameters_atomically(msgs), "set")
         return bool(res.result.successful), cap_message(res.result.reason)

@@ -7,13 +7,16 @@ when one node ends (the plant after ``--duration``, or a failure) the others are
 process is left behind on any path. With ``--namespace NS`` every node runs under ``/NS`` and
 ``/clock`` is remapped to ``/NS/clock`` (the plant publishes the stack's simulation time there, the
 controller and recorder read it), so stacks in two namespaces of one domain keep their own clocks;
-``/diagnostics`` stays global, each status named by the node's fully qualified name (``/NS/plant: plant``). Per-node settings go into a generated parameter file that
-is passed after the user's ``--params-file`` files, so it wins.
+``/diagnostics`` stays global, each status named by the node's fully qualified name
+(``/NS/plant: plant``). Per-node settings go into a generated parameter file that is passed after
+the user's ``--params-file`` files, so it wins.
 
 Options are checked before any process starts (:func:`validate`): a bad value, an unknown
 parameter name (``--plant-param``, ``--controller-param``, a node's section of a
-``--params-file``), an illegal ``--namespace`` or an unwritable ``--log-dir`` / ``--record`` is one line on
-stderr and exit code 2; an unknown name in a wildcard (``/**``) section is a warning.
+``--params-file``), an illegal ``--namespace``, an unwritable ``--log-dir`` / ``--record``, or a start
+set a node would refuse as a whole (the controller's configuration and stability check, the plant's
+motor) is one line on stderr and exit code 2; an unknown name in a wildcard (``/**``) section is a
+warning.
 
 Exit code: 0 when every node ended cleanly (after the plant finished or a forwarded signal),
 otherwise the first non-zero exit code of a node (3: lockstep timeout with on_timeout=stop).
@@ -90,7 +93,8 @@ def _nodes(args: argparse.Namespace) -> tuple[str, ...]:
 
 
 def validate(args: argparse.Namespace) -> list[str]:
-    """Check the options argparse cannot: namespace, parameters, parameter files, log directory.
+    """Check the options argparse cannot: namespace, parameters, parameter files, log directory, and
+    the start set of the nodes as a whole (:func:`_check_start_values`).
 
     Parameters
     ----------

@@ -151,7 +151,7 @@ stack's clock."""
     from rclpy.executors import SingleThreadedExecutor
 
     for ns in ("a", "b"):
-        ros_procs.start(f"stack_{ns}", stack_cmd("--namespace", ns, "--plant-param", "hold_at_s:=0.0",
+        ros_procs.start(f"stack_{ns}", stack_cmd("--composed", "--namespace", ns, "--plant-param", "hold_at_s:=0.0",
                                                  "--controller-param", "use_sim_time:=true"))
     ctx = context()
     probe = rclpy.create_node("probe", context=ctx)
