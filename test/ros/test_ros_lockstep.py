@@ -151,7 +151,7 @@ def test_rejected_set_keeps_old_value(ros_procs):
     r = subprocess.run(cli + ["set", "/controller", "io.kp", "2000"], capture_output=True, text=True, timeout=20)
     assert r.returncode == 0, r.stderr  # an integer for a double parameter is sent as a double
     r = subprocess.run(cli + ["get", "/controller", "io.kp"], capture_output=True, text=True, timeout=20)
-    assert r.stdout.strip() == "2000.0"
+    assert r.stdout.strip() == "Double value is: 2000.0"  # as `ros2 param get` prints it
     r = subprocess.run(cli + ["--timeout", "1", "get", "/nobody", "x"], capture_output=True, text=True, timeout=20)
     assert r.returncode == 1 and r.stderr.count("\n") == 1 and "not available" in r.stderr
 
