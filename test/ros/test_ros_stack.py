@@ -145,17 +145,23 @@ def test_node_executables_start_and_stop_on_sigint(ros_procs):
         assert c.popen.wait(timeout=10) == 0, c.name
 
 
-def test_namespace_and_params_file(ros_procs):
+def test_namespace_and_params_file(ros_procs, tmp_path):
     """In a namespace the nodes still find each other (a lost command would stop the plant with
-    code 3); the shipped parameter file reaches the nodes there (wildcard node keys)."""
+    code 3); the shipped parameter file reaches the nodes there (wildcard node keys); the stack's
+    clock is /bench1/clock, and the recorder (which waits for it) records it."""
+    from ifoadrc_core.bags import open_bag
+
     child = ros_procs.start("stack", stack_cmd(
         "--namespace", "bench1", "--params-file", "config/servo_section6.yaml", "--duration", "0.02",
         "--plant-param", "lockstep.on_timeout:=stop", "--plant-param", "lockstep.timeout_s:=3.0",
-        "--controller-param", "algorithm:=io"), stderr=subprocess.PIPE)
-    rc = child.popen.wait(timeout=25)
+        "--controller-param", "algorithm:=io", "--record", str(tmp_path / "bag")), stderr=subprocess.PIPE)
+    rc = child.popen.wait(timeout=28)
     err = child.popen.stderr.read()
     assert rc == 0, err
     assert "[bench1.plant]: finished: 320 steps" in err and "[bench1.controller]: io-adrc K=1" in err
+    with open_bag(tmp_path / "bag") as bag:
+        assert bag.topics["/bench1/clock"].message_count == 20 and "/clock" not in bag.topics, sorted(bag.topics)
+        assert bag.topics["/bench1/measurement"].message_count == 320
 
 
 def test_realtime_mode_runs_on_the_wall_clock(ros_procs):
