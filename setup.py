@@ -23,11 +23,12 @@ from setuptools.dist import Distribution
 PACKAGE = "ifoadrc_ros"
 SYSTEM_ROS = bool(os.environ.get("ROS_DISTRO"))
 
-# Numerics (numpy, scipy), configuration files (PyYAML), bags without ROS (rosbags, mcap,
+# Numerics (numpy, scipy; numba compiles the per-sample kernels: ifoadrc_core._jit), configuration files (PyYAML), bags without ROS (rosbags, mcap,
 # zstandard, lz4: ifoadrc_core.bags) and the studies' figures (matplotlib: ifoadrc_core.studies).
 CORE_REQUIRES = [
     "numpy>=2.0",
     "scipy>=1.13",
+    "numba>=0.61",
     "matplotlib>=3.8",
     "PyYAML>=6.0",
     "rosbags>=0.10",
@@ -49,8 +50,9 @@ ROS_WHEELS = [
     "ros-ament-index-python",
 ]
 TEST_REQUIRES = ["pytest", "pytest-timeout", "threadpoolctl"]  # threadpoolctl: BLAS kernel in the pytest header
-# Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against.
-BENCH_REQUIRES = ["gym-electric-motor", "gymnasium"]
+# Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against and the
+# PyPI ADRC (pyadrc StateSpace) that bench/bench_controllers.py times the IO-ADRC step against.
+BENCH_REQUIRES = ["gym-electric-motor", "gymnasium", "pyadrc"]
 
 # Executables that `ros2 run ifoadrc_ros EXE` starts: name -> module with main().
 # pip installs tools/ros2run/EXE (a launcher running `python -m MODULE`) as lib/ifoadrc_ros/EXE;

@@ -30,7 +30,7 @@ PACKAGES = ("ifoadrc_core", "ifoadrc_ros")
 
 #: Layer table, bottom first: a unit may import units of its own tier or of a lower one.
 TIERS: tuple[tuple[str, ...], ...] = (
-    ("validation",),                          # argument checks, ALGORITHMS
+    ("validation", "_jit"),                   # argument checks, ALGORITHMS; numba decorator and cache
     ("statespace", "metrics"),                # SS, frequency responses; step metrics
     ("fractional",),                          # s^r discretizations
     ("observers",),                           # IO/FO/IFO-ESO

@@ -28,7 +28,7 @@ from ..observers import LinearNetwork, add_eso, integer_ss
 from ..observers import Structured
 from ..statespace import SS
 from ._adrc_config import ADRCConfig
-from ._kernels import _PythonKernel, make_kernel
+from ._kernels import make_kernel
 
 __all__ = ["ADRCController", "controller_network"]
 
@@ -137,7 +137,7 @@ class ADRCController:
     |delta| ts/tau`` to any sample-to-sample change of u.
     """
 
-    def __init__(self, config: ADRCConfig, engine: str = "auto") -> None:
+    def __init__(self, config: ADRCConfig, engine: str = "compiled") -> None:
         self._engine = engine
         self._pending: tuple[ADRCConfig, _Realization] | None = None
         self._pending_output = None
@@ -152,25 +152,28 @@ class ADRCController:
         h = deque(hist, maxlen=cfg.warm_start_samples) if cfg.warm_start_samples else None
         self._kernel = make_kernel(real.A, real.B, real.c_u, real.d_u, math.exp(-cfg.ts_s / cfg.bumpless_tau_s),
                                    cfg.u_min, cfg.u_max, h, self._engine)
-        self.step = self._kernel.step  # the per-sample fast path (see ADRCController.step)
+        # the compiled sample adrc_step(buf, r, y) and its one array (None: a reference kernel)
+        self._buf = getattr(self._kernel, "buf", None)
+        self._fast = getattr(self._kernel, "step_fn", None)
 
     @property
     def engine(self) -> str:
-        """Per-sample kernel in use: ``"python"`` (generated float code, small K) or ``"numpy"``."""
-        return "python" if isinstance(self._kernel, _PythonKernel) else "numpy"
+        """Per-sample kernel: ``"compiled"`` (numba, ``_kernels``), or the pure-Python reference
+        ``"python"`` / ``"numpy"`` (test oracle and benchmark baseline, ``_reference``)."""
+        if self._fast is not None:
+            return "compiled"
+        return "python" if hasattr(self._kernel, "lastv") else "numpy"
 
     def reset(self) -> None:
         """Controller at rest: all filter states zero, no pending reconfiguration, empty history."""
         self._kernel.reset()
-        if self._kernel.hist is not None:
-            self._kernel.hist.clear()
+        self._kernel.clear_history()
         self._hist_complete = True  # the history reaches back to this reset
         self._pending = None
         self._pending_output: tuple | None = None
-        self.step = self._kernel.step
 
     # ------------------------------------------------------------------ the sample
-    def step(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:  # noqa: F811
+    def step(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:
         """One sample: ``u = clip(u_cmd + fade)``, then the state update with that u.
 
         Parameters
@@ -189,12 +192,14 @@ class ADRCController:
 
         Notes
         -----
-        Replaced per instance by the kernel's step; this body runs only while a
-        reconfiguration is pending.
+        The common sample (no ``dr``, nothing pending) is one call of the compiled
+        ``_kernels.adrc_step`` on the kernel's array.
         """
-        dr = self._switch(r, y, dr)
-        self.step = self._kernel.step
-        return self.step(r, y, dr)
+        if dr is None and self._pending is None and self._fast is not None:
+            return self._fast(self._buf, r, y)
+        if self._pending is not None:
+            dr = self._switch(r, y, dr)
+        return self._kernel.step(r, y, dr)
 
     def output(self, r: float, y: float, dr: Sequence[float] | None = None) -> float:
         """The command of this sample, ``clip(u_cmd + fade)``, without advancing the state.
@@ -215,7 +220,6 @@ class ADRCController:
         """
         if self._pending is not None:
             dr = self._switch(r, y, dr)
-            self.step = self._kernel.step
         k = self._kernel
         u = min(max(k.command(k.state, r, y, k.check_dr(dr)) + k.p[0], k.p[2]), k.p[3])
         self._pending_output = (r, y, dr)
@@ -327,7 +331,6 @@ class ADRCController:
         self._hist_complete = st["hist_complete"]
         if st["pending"] is not None:
             self._pending = (st["pending"], _Realization(st["pending"]))
-            self.step = self.__class__.step.__get__(self)
 
     # ------------------------------------------------------------------ reconfiguration
     def reconfigure(self, **changes: Any) -> None:
@@ -340,7 +343,6 @@ class ADRCController:
             raise ValueError(f"ts_s={new.ts_s!r} is out of range: the sampling period cannot change at run time "
                              f"(it is {self.config.ts_s!r} s)")
         self._pending = (new, _Realization(new))
-        self.step = self.__class__.step.__get__(self)
 
     def _switch(self, r: float, y: float, dr: Sequence[float] | None) -> np.ndarray | None:
         new_cfg, real = self._pending  # type: ignore[misc]
@@ -349,8 +351,8 @@ class ADRCController:
         drv = k.check_dr(dr)  # type: ignore[union-attr]
         x_old = k.state
         u_old = k.command(x_old, r, y, drv) + k.p[0]
-        hist = k.hist if k.hist is not None else deque()
-        complete = self._hist_complete and (k.hist is None or len(hist) < (hist.maxlen or 0))
+        hist = k.history()
+        complete = self._hist_complete and (not k.hist_cap or len(hist) < k.hist_cap)
         old = self._real
         if real.A.shape == old.A.shape and np.array_equal(real.A, old.A) and np.array_equal(real.B, old.B):
             x = x_old  # same observer and filters (e.g. only kp, kd or limits changed): keep the state
@@ -364,7 +366,8 @@ class ADRCController:
         else:
             x = real.equilibrium(r, y, k.last()[1])
         self._set_config(new_cfg, real, hist)
-        self._hist_complete = complete and (self._kernel.hist is None or len(hist) <= (self._kernel.hist.maxlen or 0))
+        cap = self._kernel.hist_cap
+        self._hist_complete = complete and (not cap or len(hist) <= cap)
         self._kernel.set_state(x)
         drn = np.zeros(real.n_dr)
         drn[-1] = drv[-1]

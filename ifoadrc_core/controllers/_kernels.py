@@ -1,273 +1,257 @@
-"""Per-sample kernels of :class:`ADRCController`: one state-space update per sample.
+"""The compiled per-sample kernel of :class:`ADRCController` (numba, one packed state array).
 
-A sample (``x`` the state, ``e = [r, y, u, dr]``):
+A sample of the composed controller (``x`` the state, ``e = [r, y, u, dr]``, the matrices of
+``_Realization``: the IO/FO/IFO-ESO of ``eq_10`` / ``eq_56_`` / ``eq:IO-ESO2`` and the law
+``eq_8_`` with ``u0`` of ``eq_12`` / ``eq_13``):
 
     u_cmd = c x + d_r r + d_y y + d_dr dr           (closed-loop command, no dependence on u)
-    u     = clip(u_cmd + fade, lo, hi);  fade <- fade * decay
+    u     = clip(u_cmd + fade, lo, hi);  fade <- fade * decay      (bumpless switch, limits)
     x    <- A x + B e                               (the applied u goes to the observer)
 
-Two implementations with the same behaviour, chosen by state dimension K (measured in
-``bench/bench_controllers.py``):
-
-* ``numpy`` (K > PYTHON_MAX_STATES): the update is *deferred* by one sample so that one fused
-  ``np.dot`` does everything: the buffer ``v = [x_{k-1}; u_{k-1}; r_{k-1}; y_{k-1}; dr_{k-1}]`` and
-  ``M = [[A, b_u, b_r, b_y, B_dr]; [c A, c b_u, c b_r, c b_y, c B_dr]]`` give ``M v = [x_k; c x_k]``,
-  written in place into the other of two buffers (no allocation per sample).
-* ``python`` (small K, the IO-ADRC): straight-line float code generated from the matrices.
+:func:`adrc_sample` does exactly these three lines as scalar loops over fixed arrays (portable
+to C as written). Everything a sample reads or writes lives in one float64 array ``buf`` (see
+:func:`layout`), so a call from Python passes one array and two numbers (numba's argument
+conversion is the main cost of a call from Python). Sums run left to right in the order of the
+pure-Python reference (``_reference``): for small K (the IO-ADRC) both give the same bits.
 """
 from __future__ import annotations
 
 from collections import deque
-from typing import Callable
+from typing import Sequence
 
 import numpy as np
 
-__all__ = ["make_kernel", "PYTHON_MAX_STATES"]
+from .._jit import entry, jit
+from ._reference import make_reference_kernel  # only for engine != "compiled" (tests, bench baseline)
 
-#: Largest state dimension stepped by generated pure-Python code (numpy above; see the benchmark).
-PYTHON_MAX_STATES = 8
+__all__ = ["CompiledKernel", "adrc_sample", "layout", "HEADER"]
+
+#: Header of ``buf``: fade, decay, u_min, u_max, K, n_dr, history capacity, history length, history position.
+HEADER = 9
+_FADE, _DECAY, _LO, _HI, _K, _NDR, _CAP, _HLEN, _HPOS = range(HEADER)
+_NO_DR = np.zeros(0)
 
 
-def _lit(v: float) -> str:
-    return repr(float(v))
+@jit
+def layout(buf):
+    """Offsets in ``buf`` after the header: state x (K), record [x_k, u, r, y, dr] (K + 3 + n_dr),
+    scratch (K), A^T (K*K; A[i, j] at oA + j K + i), B^T (K*(3 + n_dr), columns [r, y, u, dr]),
+    c (K), d (2 + n_dr: [r, y, dr]), history ring (capacity x [r, y, u])."""
+    K = int(buf[_K])
+    nd = int(buf[_NDR])
+    ox = HEADER
+    orec = ox + K
+    osc = orec + K + 3 + nd
+    oA = osc + K
+    oB = oA + K * K
+    oc = oB + K * (3 + nd)
+    od = oc + K
+    oh = od + 2 + nd
+    return K, nd, ox, orec, osc, oA, oB, oc, od, oh
 
 
-class _Base:
-    """Shared parts: parameters ``p = [fade, decay, lo, hi]`` and the (r, y, u) history."""
+@jit
+def adrc_sample(buf, r, y, dr, has_dr, u_applied, has_applied):
+    """One sample (module docstring): command, limits, record, state update; returns the applied u."""
+    K, nd, ox, orec, osc, oA, oB, oc, od, oh = layout(buf)
+    # u_cmd = c x + d_r r + d_y y + d_dr dr
+    u = 0.0
+    for i in range(K):
+        u += buf[oc + i] * buf[ox + i]
+    u += buf[od] * r
+    u += buf[od + 1] * y
+    if has_dr:
+        for j in range(nd):
+            u += buf[od + 2 + j] * dr[j]
+    # bumpless fade and limits
+    f = buf[_FADE]
+    if f != 0.0:
+        u += f
+        f *= buf[_DECAY]
+        buf[_FADE] = f if (f > 1e-300 or f < -1e-300) else 0.0
+    if u > buf[_HI]:
+        u = buf[_HI]
+    elif u < buf[_LO]:
+        u = buf[_LO]
+    if has_applied:
+        u = u_applied
+    # record of this sample [x_k, u, r, y, dr]
+    for i in range(K):
+        buf[orec + i] = buf[ox + i]
+    buf[orec + K] = u
+    buf[orec + K + 1] = r
+    buf[orec + K + 2] = y
+    for j in range(nd):
+        buf[orec + K + 3 + j] = dr[j] if has_dr else 0.0
+    # x <- A x + B [r, y, u, dr]: column by column (contiguous, vectorizable), so that each
+    # row is still summed left to right: A[i, 0] x_0 + ... + A[i, K-1] x_{K-1} + B[i, 0] r + ...
+    x = buf[ox:ox + K]
+    acc = np.zeros(K)
+    for j in range(K):
+        col = buf[oA + j * K:oA + (j + 1) * K]
+        xj = x[j]
+        for i in range(K):
+            acc[i] += col[i] * xj
+    ne = 3 + nd if has_dr else 3
+    for j in range(ne):
+        col = buf[oB + j * K:oB + (j + 1) * K]
+        e = r if j == 0 else (y if j == 1 else (u if j == 2 else dr[j - 3]))
+        for i in range(K):
+            acc[i] += col[i] * e
+    for i in range(K):
+        x[i] = acc[i]
+    # warm-start history ring of (r, y, u)
+    cap = int(buf[_CAP])
+    if cap > 0:
+        p = int(buf[_HPOS])
+        buf[oh + 3 * p] = r
+        buf[oh + 3 * p + 1] = y
+        buf[oh + 3 * p + 2] = u
+        buf[_HPOS] = (p + 1) % cap
+        if buf[_HLEN] < cap:
+            buf[_HLEN] += 1.0
+    return u
 
-    def __init__(self, A, B, c, d, decay: float, lo: float, hi: float, hist: deque | None) -> None:
-        self.A, self.B, self.c, self.d = A, B, c, d  # B columns [r, y, u, dr...]; d: [r, y, dr...]
-        self.K = A.shape[0]
-        self.n_dr = B.shape[1] - 3
-        self.p = [0.0, float(decay), float(lo), float(hi)]
-        self.hist = hist
+
+@jit
+def adrc_step(buf, r, y):
+    """The common sample: no reference derivatives, the computed u applied."""
+    return adrc_sample(buf, r, y, buf[:0], False, 0.0, False)
+
+
+@jit
+def adrc_step_general(buf, r, y, dr, u_applied, has_applied):
+    """A sample with reference derivatives and/or an externally applied u."""
+    return adrc_sample(buf, r, y, dr, True, u_applied, has_applied)
+
+
+_STEP_SIG = "float64(float64[::1], float64, float64)"
+_GENERAL_SIG = "float64(float64[::1], float64, float64, float64[::1], float64, boolean)"
+_step = None
+_general = None
+
+
+def step_function():
+    """The compiled ``adrc_step(buf, r, y) -> u`` (compiled or loaded from the cache once per process)."""
+    global _step
+    if _step is None:
+        _step = entry(adrc_step, _STEP_SIG)
+    return _step
+
+
+def _general_function():
+    global _general
+    if _general is None:
+        _general = entry(adrc_step_general, _GENERAL_SIG)
+    return _general
+
+
+class CompiledKernel:
+    """Kernel for ``x <- A x + B [r, y, u, dr]``, ``u = clip(c x + d [r, y, dr] + fade)`` on one ``buf``.
+
+    ``buf`` (see :func:`layout`) holds the parameters, the state, the record of the last sample,
+    the matrices and the warm-start history; ``p`` is a view of its first four entries
+    ``[fade, decay, lo, hi]``.
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, c: np.ndarray, d: np.ndarray, decay: float, lo: float,
+                 hi: float, hist_cap: int, hist: Sequence[tuple[float, float, float]] = ()) -> None:
+        K = A.shape[0]
+        nd = B.shape[1] - 3
+        self.K, self.n_dr, self.hist_cap = K, nd, int(hist_cap)
+        self.c, self.d = np.asarray(c, dtype=float), np.asarray(d, dtype=float)
+        n = HEADER + K + (K + 3 + nd) + K + K * K + K * (3 + nd) + K + (2 + nd) + 3 * self.hist_cap
+        buf = np.zeros(n)
+        buf[:HEADER] = (0.0, decay, lo, hi, K, nd, self.hist_cap, 0, 0)
+        _, _, self._ox, self._orec, _, oA, oB, oc, od, self._oh = layout(buf)
+        buf[oA:oB] = np.asarray(A, dtype=float).T.ravel()
+        buf[oB:oc] = np.asarray(B, dtype=float).T.ravel()
+        buf[oc:od] = self.c
+        buf[od:self._oh] = self.d
+        self.buf = buf
+        self.p = buf[:4]
+        self._x = buf[self._ox:self._ox + K]
+        self._rec = buf[self._orec:self._orec + K + 3 + nd]
+        self._pristine = buf.copy()
+        self.step_fn = step_function()
+        for e in list(hist)[-self.hist_cap:] if self.hist_cap else ():
+            self._push(*e)
+
+    def _push(self, r: float, y: float, u: float) -> None:
+        b, cap = self.buf, self.hist_cap
+        p = int(b[_HPOS])
+        b[self._oh + 3 * p:self._oh + 3 * p + 3] = (r, y, u)
+        b[_HPOS] = (p + 1) % cap
+        b[_HLEN] = min(b[_HLEN] + 1, cap)
+
+    def step(self, r: float, y: float, dr=None) -> float:
+        """One sample (``dr`` the reference derivatives, zeros if None)."""
+        if dr is None:
+            return self.step_fn(self.buf, r, y)
+        return self.general(r, y, dr)
+
+    def general(self, r: float, y: float, dr, u_applied: float | None = None) -> float:
+        """A sample with derivatives ``dr`` and/or an externally applied u (the output/update split)."""
+        drv = self.check_dr(dr)
+        return _general_function()(self.buf, r, y, drv, 0.0 if u_applied is None else float(u_applied),
+                                   u_applied is not None)
 
     def command(self, x: np.ndarray, r: float, y: float, drv: np.ndarray) -> float:
+        """``c x + d [r, y, dr]`` (the command before fade and limits) for a given state."""
         d = self.d
         return float(self.c @ x) + float(d[0]) * r + float(d[1]) * y + float(d[2:] @ drv)
 
     def check_dr(self, dr) -> np.ndarray:
-        drv = np.zeros(self.n_dr) if dr is None else np.asarray(dr, dtype=float).ravel()
+        drv = np.zeros(self.n_dr) if dr is None else np.array(dr, dtype=float).ravel()
         if drv.size != self.n_dr:
             raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
                              f"(r^(1)..r^(p), r^(top))")
         return drv
 
-    def _limit(self, u: float) -> float:
-        p = self.p
-        if p[0]:
-            u += p[0]
-            p[0] *= p[1]
-            if -1e-300 < p[0] < 1e-300:
-                p[0] = 0.0
-        return min(max(u, p[2]), p[3])
+    def history(self) -> list[tuple[float, float, float]]:
+        """The recorded (r, y, u) of the last samples, oldest first."""
+        b, cap = self.buf, self.hist_cap
+        n, p = int(b[_HLEN]), int(b[_HPOS])
+        ring = b[self._oh:self._oh + 3 * cap].reshape(cap, 3) if cap else np.zeros((0, 3))
+        idx = [(p - n + i) % cap for i in range(n)]
+        return [tuple(v) for v in ring[idx].tolist()]
 
-
-class _NumpyKernel(_Base):
-    def __init__(self, *args) -> None:
-        super().__init__(*args)
-        K, A, B, c = self.K, self.A, self.B, self.c
-        bx = np.hstack([B[:, 2:3], B[:, 0:2], B[:, 3:]])  # [u, r, y, dr]
-        top = np.hstack([A, bx])
-        self.M = np.ascontiguousarray(np.vstack([top, c @ top]))
-        n = self.M.shape[1]
-        b0, b1 = np.zeros(n), np.zeros(n)
-        self.bufs = (b0, b1)
-        ring = ((b0, b1[:K + 1], b1), (b1, b0[:K + 1], b0))
-        self.i = [0]
-        self.direct: np.ndarray | None = np.zeros(K)  # the next sample starts from this state
-        self.dr_dirty = False
-        M, p, i_ = self.M, self.p, self.i
-        d_r, d_y = float(self.d[0]), float(self.d[1])
-        dot = np.dot
-        hist = self.hist
-        general = self.general
-
-        def step(r: float, y: float, dr=None) -> float:
-            i = i_[0]
-            if dr is not None or self.direct is not None or self.dr_dirty:
-                return general(r, y, dr)
-            cur, out, nxt = ring[i]
-            dot(M, cur, out)
-            u = out.item(K) + d_r * r + d_y * y
-            f = p[0]
-            if f:
-                u += f
-                f *= p[1]
-                p[0] = f if (f > 1e-300 or f < -1e-300) else 0.0
-            if u > p[3]:
-                u = p[3]
-            elif u < p[2]:
-                u = p[2]
-            nxt[K] = u
-            nxt[K + 1] = r
-            nxt[K + 2] = y
-            i_[0] = 1 - i
-            if hist is not None:
-                hist.append((r, y, u))
-            return u
-
-        self.step: Callable[..., float] = step
-
-    def general(self, r: float, y: float, dr, u_applied: float | None = None) -> float:
-        K, i = self.K, self.i[0]
-        cur, nxt = self.bufs[i], self.bufs[1 - i]
-        if self.direct is not None:
-            x, self.direct = self.direct, None
-        else:
-            x = self.M[:K] @ cur
-        drv = self.check_dr(dr)
-        u = self._limit(self.command(x, r, y, drv))
-        if u_applied is not None:
-            u = float(u_applied)
-        nxt[:K] = x
-        nxt[K:K + 3] = (u, r, y)
-        nxt[K + 3:] = drv
-        used = bool(np.any(drv != 0.0))
-        if not used:
-            cur[K + 3:] = 0.0
-        self.dr_dirty = used
-        self.i[0] = 1 - i
-        if self.hist is not None:
-            self.hist.append((r, y, u))
-        return u
+    def clear_history(self) -> None:
+        self.buf[_HLEN] = self.buf[_HPOS] = 0.0
 
     @property
     def state(self) -> np.ndarray:
-        if self.direct is not None:
-            return self.direct.copy()
-        return self.M[:self.K] @ self.bufs[self.i[0]]
+        return self._x.copy()
 
     def set_state(self, x: np.ndarray) -> None:
-        self.direct = np.array(x, dtype=float)
+        self._x[:] = x
 
     def reset(self) -> None:
-        for b in self.bufs:
-            b[:] = 0.0
-        self.i[0] = 0
-        self.direct = np.zeros(self.K)
-        self.dr_dirty = False
-        self.p[0] = 0.0
+        """State, record, fade and history to zero (matrices and limits kept)."""
+        self.buf[:] = self._pristine
 
     def snapshot(self) -> dict:
         """Everything that evolves per sample (for copies and pickling)."""
-        return {"bufs": [b.copy() for b in self.bufs], "i": self.i[0], "p0": self.p[0], "dr_dirty": self.dr_dirty,
-                "direct": None if self.direct is None else self.direct.copy(),
-                "hist": None if self.hist is None else list(self.hist)}
+        return {"buf": self.buf.copy()}
 
     def restore(self, snap: dict) -> None:
-        for b, v in zip(self.bufs, snap["bufs"]):
-            b[:] = v
-        self.i[0], self.p[0], self.dr_dirty = snap["i"], snap["p0"], snap["dr_dirty"]
-        self.direct = None if snap["direct"] is None else snap["direct"].copy()
-        if self.hist is not None and snap["hist"] is not None:
-            self.hist.clear()
-            self.hist.extend(snap["hist"])
+        self.buf[:] = snap["buf"]
 
     def last(self) -> tuple[np.ndarray, float, float, float, np.ndarray]:
         """(x_k, u_k, r_k, y_k, dr_k) of the last sample."""
-        K = self.K
-        b = self.bufs[self.i[0]]
-        return b[:K].copy(), float(b[K]), float(b[K + 1]), float(b[K + 2]), b[K + 3:].copy()
+        K, v = self.K, self._rec
+        return v[:K].copy(), float(v[K]), float(v[K + 1]), float(v[K + 2]), v[K + 3:].copy()
 
     def record(self) -> np.ndarray:
-        """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live buffer: read, do not keep)."""
-        return self.bufs[self.i[0]]
-
-
-class _PythonKernel(_Base):
-    def __init__(self, *args) -> None:
-        super().__init__(*args)
-        K, A, B, c, d = self.K, self.A, self.B, self.c, self.d
-        xs = [f"x{i}" for i in range(K)]
-        u_terms = [f"{_lit(c[i])}*{xs[i]}" for i in range(K) if c[i] != 0.0]
-        u_terms += [f"{_lit(d[0])}*r", f"{_lit(d[1])}*y"]
-        rows = []
-        for i in range(K):
-            t = [f"{_lit(A[i, j])}*{xs[j]}" for j in range(K) if A[i, j] != 0.0]
-            t += [f"{_lit(B[i, j])}*{v}" for j, v in enumerate(("r", "y", "u")) if B[i, j] != 0.0]
-            rows.append(" + ".join(t) if t else "0.0")
-        src = "\n".join([
-            "def step(r, y, dr=None):",
-            "    if dr is not None:",
-            "        return general(r, y, dr)",
-            f"    {', '.join(xs)}, = s" if K else "    pass",
-            f"    u = {' + '.join(u_terms)}",
-            "    f = p[0]",
-            "    if f:",
-            "        u += f",
-            "        f *= p[1]",
-            "        p[0] = f if (f > 1e-300 or f < -1e-300) else 0.0",
-            "    if u > p[3]:",
-            "        u = p[3]",
-            "    elif u < p[2]:",
-            "        u = p[2]",
-            f"    s[:] = [{', '.join(rows)}]",
-            f"    last[:] = [{', '.join(xs)}{', ' if K else ''}u, r, y{', 0.0' * self.n_dr}]",
-            "    if hist is not None:",
-            "        hist.append((r, y, u))",
-            "    return u",
-        ])
-        self.s = [0.0] * K
-        self.lastv = [0.0] * (K + 3 + self.n_dr)
-        ns = {"s": self.s, "p": self.p, "last": self.lastv, "hist": self.hist, "general": self.general}
-        exec(compile(src, "<ADRCController.step>", "exec"), ns)
-        self.src = src
-        self.step: Callable[..., float] = ns["step"]
-
-    def general(self, r: float, y: float, dr, u_applied: float | None = None) -> float:
-        drv = self.check_dr(dr)
-        x = np.array(self.s)
-        u = self._limit(self.command(x, r, y, drv))
-        if u_applied is not None:
-            u = float(u_applied)
-        e = np.concatenate([[r, y, u], drv])
-        self.s[:] = (self.A @ x + self.B @ e).tolist()
-        self.lastv[:] = x.tolist() + [u, r, y] + drv.tolist()
-        if self.hist is not None:
-            self.hist.append((r, y, u))
-        return u
-
-    @property
-    def state(self) -> np.ndarray:
-        return np.array(self.s)
-
-    def set_state(self, x: np.ndarray) -> None:
-        self.s[:] = np.asarray(x, dtype=float).tolist()
-
-    def reset(self) -> None:
-        self.s[:] = [0.0] * self.K
-        self.lastv[:] = [0.0] * (self.K + 3 + self.n_dr)
-        self.p[0] = 0.0
-
-    def snapshot(self) -> dict:
-        return {"s": list(self.s), "last": list(self.lastv), "p0": self.p[0],
-                "hist": None if self.hist is None else list(self.hist)}
-
-    def restore(self, snap: dict) -> None:
-        self.s[:] = snap["s"]
-        self.lastv[:] = snap["last"]
-        self.p[0] = snap["p0"]
-        if self.hist is not None and snap["hist"] is not None:
-            self.hist.clear()
-            self.hist.extend(snap["hist"])
-
-    def last(self) -> tuple[np.ndarray, float, float, float, np.ndarray]:
-        v, K = self.lastv, self.K
-        return np.array(v[:K]), v[K], v[K + 1], v[K + 2], np.array(v[K + 3:])
-
-    def record(self) -> list[float]:
-        """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live list: read, do not keep)."""
-        return self.lastv
+        """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live view: read, do not keep)."""
+        return self._rec
 
 
 def make_kernel(A: np.ndarray, B: np.ndarray, c: np.ndarray, d: np.ndarray, decay: float, lo: float,
-                hi: float, hist: deque | None, engine: str = "auto") -> _NumpyKernel | _PythonKernel:
-    """Kernel for ``x <- A x + B [r, y, u, dr]``, ``u = clip(c x + d [r, y, dr] + fade)``."""
-    if engine == "auto":
-        engine = "python" if A.shape[0] <= PYTHON_MAX_STATES else "numpy"
-    if engine == "python":
-        return _PythonKernel(A, B, c, d, decay, lo, hi, hist)
-    if engine == "numpy":
-        return _NumpyKernel(A, B, c, d, decay, lo, hi, hist)
-    raise ValueError(f"engine={engine!r} is out of range: choose 'auto', 'numpy' or 'python'")
+                hi: float, hist: deque | None, engine: str = "compiled"):
+    """The compiled kernel, or (``engine="python" | "numpy" | "auto"``) the pure-Python reference
+    (test oracle and benchmark baseline, ``_reference``)."""
+    if engine == "compiled":
+        cap = 0 if hist is None else (hist.maxlen or 0)
+        return CompiledKernel(A, B, c, d, decay, lo, hi, cap, () if hist is None else hist)
+    return make_reference_kernel(A, B, c, d, decay, lo, hi, hist, engine)

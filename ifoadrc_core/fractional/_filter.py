@@ -11,8 +11,8 @@ one (no) state, so the state dimension equals the order of H.
 
 State coordinates (``state``, get/set) are those of the realization ``ss``:
 ``[x[n-1], ..., x[n-M+1]]`` (FIR past inputs, newest first) followed by the transposed-direct-form
-states ``s1[, s2]`` of each section. ``step`` (pure Python, generated straight-line code, no numpy
-for IIR cascades) and ``filter`` (scipy.signal.sosfilt with explicit ``zi``) continue the same state.
+states ``s1[, s2]`` of each section. ``step`` (the compiled :func:`cascade_step`, one sample) and
+``filter`` (scipy.signal.sosfilt with explicit ``zi``) continue the same state.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy import signal
 
+from .._jit import entry, jit
 from ..statespace import series
 
 __all__ = ["FractionalFilter"]
@@ -38,57 +39,64 @@ def _section_order(sec: np.ndarray) -> int:
     return 0
 
 
-def _lit(c: float) -> str:
-    """Exact Python literal for a float (repr round-trips)."""
-    return repr(float(c))
+@jit
+def cascade_step(buf, x):
+    """One sample y[n] = H(z) x[n] through the packed filter ``buf`` (layout: ``FractionalFilter._pack``).
 
+    FIR part (GL): the ring of the last M inputs, y = sum_j w_j x[n-j]. Then each section in
+    transposed direct form II, the operation order of ``scipy.signal.sosfilt``:
 
-def _term(coef: float, var: str) -> str | None:
-    if coef == 0.0:
-        return None
-    if coef == 1.0:
-        return var
-    if coef == -1.0:
-        return f"-{var}"
-    return f"{_lit(coef)}*{var}"
+        y = b0 x + s1;   s1 = b1 x - a1 y + s2;   s2 = b2 x - a2 y;   x = y
 
-
-def _sum(terms: list[str | None]) -> str:
-    """Join terms left to right (the same association as scipy's sosfilt)."""
-    out = ""
-    for t in terms:
-        if t is None:
+    (first-order sections carry s1 only, zeroth-order ones none), and the gain last.
+    """
+    n_sec = int(buf[0])
+    m = int(buf[1])
+    oc = _HEADER
+    os_ = oc + 6 * n_sec
+    n_state = int(buf[3])
+    ot = os_ + n_state
+    if m > 0:
+        oring = ot + m
+        i = int(buf[2]) - 1
+        if i < 0:
+            i = m - 1
+        buf[oring + i] = x
+        buf[oring + i + m] = x
+        buf[2] = i
+        acc = 0.0
+        for j in range(m):
+            acc += buf[ot + j] * buf[oring + i + j]
+        x = acc
+    k = os_ + (m - 1 if m > 0 else 0)
+    for q in range(n_sec):
+        c = oc + 6 * q
+        b0, b1, b2, a1, a2, order = buf[c], buf[c + 1], buf[c + 2], buf[c + 3], buf[c + 4], buf[c + 5]
+        if order == 0.0:
+            x = b0 * x
             continue
-        if not out:
-            out = t
-        elif t.startswith("-"):
-            out = f"{out} - {t[1:]}"
+        y = b0 * x + buf[k]
+        if order == 2.0:
+            buf[k] = b1 * x - a1 * y + buf[k + 1]
+            buf[k + 1] = b2 * x - a2 * y
+            k += 2
         else:
-            out = f"{out} + {t}"
-    return out or "0.0"
+            buf[k] = b1 * x - a1 * y
+            k += 1
+        x = y
+    return buf[4] * x
 
 
-def _step_source(sos: np.ndarray, orders: list[int], offset: int, gain: float, fir: bool) -> str:
-    """Straight-line Python for one sample through the cascade (TDF-II, sosfilt's operation order)."""
-    lines = ["def step(x, s=s" + (", _fir=_fir" if fir else "") + "):"]
-    if fir:
-        lines.append("    x = _fir(x)")
-    k = offset
-    for sec, o in zip(sos, orders):
-        b0, b1, b2, _, a1, a2 = (float(c) for c in sec)
-        if o == 0:
-            lines.append(f"    x = {_sum([_term(b0, 'x')])}")
-            continue
-        lines.append(f"    y = {_sum([_term(b0, 'x'), f's[{k}]'])}")
-        if o == 2:
-            lines.append(f"    s[{k}] = {_sum([_term(b1, 'x'), _term(-a1, 'y'), f's[{k + 1}]'])}")
-            lines.append(f"    s[{k + 1}] = {_sum([_term(b2, 'x'), _term(-a2, 'y')])}")
-        else:
-            lines.append(f"    s[{k}] = {_sum([_term(b1, 'x'), _term(-a1, 'y')])}")
-        lines.append("    x = y")
-        k += o
-    lines.append(f"    return {_sum([_term(gain, 'x')])}")
-    return "\n".join(lines)
+_HEADER = 5  # n_sec, M (FIR taps, 0: none), ring position, state dimension (incl. FIR), gain
+_STEP_SIG = "float64(float64[::1], float64)"
+_step_entry = None
+
+
+def _step_function():
+    global _step_entry
+    if _step_entry is None:
+        _step_entry = entry(cascade_step, _STEP_SIG)
+    return _step_entry
 
 
 def _section_ss(sec: np.ndarray, o: int) -> tuple:
@@ -141,35 +149,37 @@ class FractionalFilter:
 
     # ----------------------------------------------------------------- construction helpers
     def _build_step(self) -> None:
+        """Pack coefficients, state and FIR ring into one array for :func:`cascade_step`."""
+        n_sec = self._sos.shape[0]
+        m = 0 if self._fir is None else self._fir.size
         n_state = self._n_fir + self._n_sec
-        self._s: list[float] = [0.0] * n_state  # section states live at [n_fir:]
-        namespace: dict[str, Any] = {"s": self._s}
-        if self._fir is not None:
-            namespace["_fir"] = self._make_fir_step()
-        src = _step_source(self._sos, self._orders, self._n_fir, self.gain, self._fir is not None)
-        exec(compile(src, f"<FractionalFilter.step {self.method} r={self.r:g}>", "exec"), namespace)
-        self._step_src = src
-        #: one sample: y[n] = H(z) x[n]; pure Python, O(order) (FIR: one numpy dot of M taps).
-        self.step = namespace["step"]
+        buf = np.zeros(_HEADER + 6 * n_sec + n_state + 3 * m)
+        buf[:_HEADER] = (n_sec, m, 0, n_state, self.gain)
+        coef = buf[_HEADER:_HEADER + 6 * n_sec].reshape(max(n_sec, 0), 6)
+        if n_sec:
+            coef[:, :3] = self._sos[:, :3]
+            coef[:, 3:5] = self._sos[:, 4:6]
+            coef[:, 5] = self._orders
+        o = _HEADER + 6 * n_sec
+        self._buf = buf
+        self._s = buf[o:o + n_state]  # section states live at [n_fir:]
+        if m:
+            buf[o + n_state:o + n_state + m] = self._fir
+            self._ring = buf[o + n_state + m:]
+        self._step = _step_function()
 
-    def _make_fir_step(self):
-        """FIR y = sum_j w_j x[n-j] on a doubled ring buffer (one contiguous slice, one dot)."""
-        taps = self._fir
-        m = taps.size
-        self._ring = np.zeros(2 * m)
-        self._pos = [0]  # index of the newest sample x[n] in the ring
-        ring, pos, dot, fl = self._ring, self._pos, np.dot, float
+    def step(self, x: float) -> float:
+        """One sample: y[n] = H(z) x[n] (compiled, O(order); FIR: O(M))."""
+        return self._step(self._buf, x)
 
-        def fir(x: float) -> float:
-            i = pos[0] - 1
-            if i < 0:
-                i = m - 1
-            ring[i] = x
-            ring[i + m] = x
-            pos[0] = i
-            return fl(dot(taps, ring[i:i + m]))
+    @property
+    def _pos(self) -> int:
+        """Index of the newest sample x[n] in the FIR ring."""
+        return int(self._buf[2])
 
-        return fir
+    @_pos.setter
+    def _pos(self, i: int) -> None:
+        self._buf[2] = i
 
     # ----------------------------------------------------------------- state
     @property
@@ -177,7 +187,7 @@ class FractionalFilter:
         """State vector in the coordinates of ``ss`` (copy)."""
         out = np.array(self._s, dtype=float)
         if self._n_fir:
-            i, m = self._pos[0], self._fir.size
+            i, m = self._pos, self._fir.size
             out[: self._n_fir] = self._ring[i:i + m - 1]
         return out
 
@@ -187,21 +197,20 @@ class FractionalFilter:
         n = self._n_fir + self._n_sec
         if v.size != n or not np.all(np.isfinite(v)):
             raise ValueError(f"state of size {v.size} is out of range: expected {n} finite values")
-        self._s[:] = v.tolist()
+        self._s[:] = v
         if self._n_fir:
             m = self._fir.size
-            self._pos[0] = 0
+            self._pos = 0
             self._ring[:] = 0.0
             self._ring[: m - 1] = v[: self._n_fir]
             self._ring[m: 2 * m - 1] = v[: self._n_fir]
 
     def reset(self) -> None:
         """Zero the state (filter at rest)."""
-        for i in range(len(self._s)):
-            self._s[i] = 0.0
+        self._s[:] = 0.0
         if self._n_fir:
             self._ring[:] = 0.0
-            self._pos[0] = 0
+            self._pos = 0
 
     # ----------------------------------------------------------------- block processing
     def filter(self, x: np.ndarray) -> np.ndarray:
@@ -235,8 +244,7 @@ class FractionalFilter:
             else:
                 v = np.convolve(ext, self._fir, mode="valid")
             newest_first = ext[::-1][: m - 1]
-            i = 0
-            self._pos[0] = i
+            self._pos = 0
             self._ring[: m - 1] = newest_first
             self._ring[m: 2 * m - 1] = newest_first
         if self._sos.shape[0]:
@@ -248,7 +256,7 @@ class FractionalFilter:
             v, zf = signal.sosfilt(np.array(self._sos), v, zi=zi)
             k = self._n_fir
             for j, o in enumerate(self._orders):
-                self._s[k:k + o] = zf[j, :o].tolist()
+                self._s[k:k + o] = zf[j, :o]
                 k += o
         return v * self.gain if self.gain != 1.0 else np.array(v, dtype=float)
 

@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.linalg import expm
 
+from .._jit import entry, jit
 from ..validation import check_real
 
 __all__ = ["LTIPlantParams", "LTIPlant", "BatchLTIPlant", "zoh_matrices", "DISTURBANCE_SIDES"]
@@ -120,19 +121,36 @@ def zoh_matrices(p: LTIPlantParams) -> tuple[np.ndarray, np.ndarray]:
     return e[:m, :m], e[:m, m].copy()
 
 
-def _advance_function(phi: np.ndarray, gam: np.ndarray):
-    """``x -> Phi x + Gamma v`` as straight-line pure-Python code (m is small: faster than numpy)."""
-    m = phi.shape[0]
-    args = ", ".join(f"x{j}" for j in range(m))
-    rows = []
+@jit
+def lti_advance(buf, v):
+    """``x <- Phi x + Gamma v`` on the packed ``buf = [m, Phi (row-major), Gamma, x]``; returns y = x_0.
+
+    Row i: ``Phi[i, 0] x_0 + ... + Phi[i, m-1] x_{m-1} + Gamma[i] v``, summed left to right.
+    """
+    m = int(buf[0])
+    og = 1 + m * m
+    ox = og + m
+    new = np.empty(m)
     for i in range(m):
-        terms = [f"{float(phi[i, j])!r}*x{j}" for j in range(m) if phi[i, j] != 0.0]
-        terms.append(f"{float(gam[i])!r}*v")
-        rows.append(" + ".join(terms))
-    src = f"def advance(x, v):\n    {args}, = x\n    return [{', '.join(rows)}]\n"
-    ns: dict = {}
-    exec(compile(src, "<LTIPlant.advance>", "exec"), ns)
-    return ns["advance"]
+        acc = 0.0
+        for j in range(m):
+            acc += buf[1 + i * m + j] * buf[ox + j]
+        acc += buf[og + i] * v
+        new[i] = acc
+    for i in range(m):
+        buf[ox + i] = new[i]
+    return buf[ox]
+
+
+_ADVANCE_SIG = "float64(float64[::1], float64)"
+_advance_entry = None
+
+
+def _advance_function():
+    global _advance_entry
+    if _advance_entry is None:
+        _advance_entry = entry(lti_advance, _ADVANCE_SIG)
+    return _advance_entry
 
 
 class LTIPlant:
@@ -154,12 +172,26 @@ class LTIPlant:
         if self._x0.shape != (params.m,):
             raise ValueError(f"x0 of shape {self._x0.shape} is out of range: expected {params.m} values "
                              f"(y, ..., y^(m-1))")
-        self._advance = _advance_function(self._phi, self._gam)
+        m = params.m
+        self._buf = np.concatenate([[m], self._phi.ravel(), self._gam, np.zeros(m)])
+        self._x = self._buf[1 + m * m + m:]  # (y, ..., y^(m-1)), a view of the compiled kernel's array
+        self._advance = _advance_function()
         self.reset()
+
+    def __getstate__(self) -> dict:
+        st = dict(self.__dict__)
+        del st["_x"], st["_advance"]  # a view of _buf and the compiled function: rebuilt
+        return st
+
+    def __setstate__(self, st: dict) -> None:
+        self.__dict__.update(st)
+        m = self.params.m
+        self._x = self._buf[1 + m * m + m:]
+        self._advance = _advance_function()
 
     def reset(self) -> None:
         """Back to x0 at t = 0."""
-        self._x = self._x0.tolist()
+        self._x[:] = self._x0
         self._k = 0
         self._d_out = 0.0
 
@@ -171,14 +203,14 @@ class LTIPlant:
     @property
     def state(self) -> np.ndarray:
         """``(y, y', ..., y^(m-1))`` at the current sample (without output disturbance)."""
-        return np.array(self._x)
+        return self._x.copy()
 
     @property
     def output(self) -> float:
         """Measured y_k (plus the output disturbance when ``disturbance_side="output"``)."""
         if not self._out:
-            return self._x[0]
-        y = self._x[0] + self._d_out
+            return self._x.item(0)
+        y = self._x.item(0) + self._d_out
         if self._d_fun is not None:
             y += self._d_fun(self.t_s)
         return y
@@ -208,7 +240,7 @@ class LTIPlant:
             v = self._b * u + d
             if self._d_fun is not None:
                 v += self._d_fun(self.t_s)
-        self._x = self._advance(self._x, v)
+        self._advance(self._buf, v)
         self._k += 1
         return self.output
 

@@ -460,4 +460,4 @@ def test_copies_continue_identically(kind):
         r, y = rng.standard_normal(2)
         u = ctrl.step(r, y)
         assert twin.step(r, y) == u and thawed.step(r, y) == u
-    assert ctrl.engine == ("python" if kind == "io" else "numpy")
+    assert ctrl.engine == "compiled"

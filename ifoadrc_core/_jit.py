@@ -1,0 +1,91 @@
+"""numba for the per-sample kernels: one decorator (:func:`jit`), one cache location, one entry helper.
+
+Every compiled kernel of ``ifoadrc_core`` (fractional filters, LTI plant, ADRC step, the compiled
+closed loops) is a plain Python function under :func:`jit` (``numba.njit``, ``cache=True`` when a
+cache directory is available), so a reader sees the arithmetic and numba compiles it once per
+signature. :func:`entry` compiles one fixed signature and returns numba's direct entry point (the
+compiled CPython wrapper, without the dispatcher's type resolution: ~0.15 us per call instead of
+~0.3 us), so a kernel has exactly one specialization however callers spell their numbers.
+
+Cache (numba's on-disk cache of compiled machine code, keyed by the source's content hash):
+
+1. ``NUMBA_CACHE_DIR`` if the user set it (numba's own rule);
+2. else ``__pycache__`` next to the source when that directory is writable (a clone, an editable
+   install, a user site-packages);
+3. else (read-only install prefix, e.g. a system ROS install) ``$XDG_CACHE_HOME/ifoadrc/numba``
+   (default ``~/.cache/ifoadrc/numba``), set as numba's ``CACHE_DIR``;
+4. else no cache: every process compiles again (slower start, same results).
+
+numba writes cache files to a unique temporary name and renames them into place, so parallel
+processes (pytest-xdist, several nodes) compiling the same kernel at once are safe; the last
+writer wins with identical content.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = ["jit", "entry", "CACHE_DIR", "cache_dir"]
+
+
+def _writable(d: Path) -> bool:
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=d):
+            pass
+        return True
+    except OSError:
+        return False
+
+
+def cache_dir() -> str | None:
+    """The directory numba caches the kernels in (see the module docstring), or None (no cache).
+
+    Returns
+    -------
+    str or None
+        ``""`` means numba's in-tree ``__pycache__`` next to each source file.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return os.environ["NUMBA_CACHE_DIR"]
+    if _writable(Path(__file__).resolve().parent / "__pycache__"):
+        return ""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ifoadrc" / "numba"
+    if _writable(base):
+        return str(base)
+    return None
+
+
+#: Where the kernels are cached ("" = next to the sources, None = not cached); fixed at import.
+CACHE_DIR = cache_dir()
+if CACHE_DIR:
+    os.environ.setdefault("NUMBA_CACHE_DIR", CACHE_DIR)
+
+import numba  # noqa: E402  (after NUMBA_CACHE_DIR is decided)
+
+if CACHE_DIR and numba.config.CACHE_DIR != CACHE_DIR:  # numba was imported before us
+    numba.config.CACHE_DIR = CACHE_DIR
+
+
+def jit(fn: Callable) -> Any:
+    """``numba.njit`` with the package's cache setting (compiled lazily, on the first call)."""
+    return numba.njit(cache=CACHE_DIR is not None)(fn)
+
+
+def entry(kernel: Any, signature: str) -> Callable:
+    """Compile ``kernel`` for one signature (or load it from the cache) and return the direct entry.
+
+    Parameters
+    ----------
+    kernel : a :func:`jit` function.
+    signature : numba signature string, e.g. ``"float64(float64[::1], float64, float64)"``.
+
+    Returns
+    -------
+    callable
+        The compiled function (arguments converted as that signature says; arrays must be
+        C-contiguous float64 as declared).
+    """
+    return kernel.compile(signature)
