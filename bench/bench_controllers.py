@@ -1,12 +1,18 @@
 """Benchmark of the ADRC controllers: median microseconds per controller step for
 IO-, FO- and IFO-ADRC (Section V configuration, IRID order 7, 8 kHz) and scenario-steps per second
-of a batch of 1000 scenarios with different gains, each against naive baselines timed in the same
-run. Prints a Markdown table.
+of a batch of 1000 scenarios with different gains, each against baselines timed in the same run.
+Prints a Markdown table.
 
     .venv/bin/python bench/bench_controllers.py            # full (about a minute)
     .venv/bin/python bench/bench_controllers.py --quick    # smaller repeats
 
-Targets: IFO-ADRC step <= 5 us median; batch >= 3e6 scenario-steps/s.
+Baselines: the former pure-Python engine (``ADRCController(cfg, engine="auto")``: generated float
+code for K <= 8, the fused numpy product above; ``controllers/_reference``), naive numpy stepping,
+pyadrc 0.6.1's ``StateSpace`` (IO only) and, for the batch, ``BatchADRC`` + ``BatchLTIPlant``.
+
+Targets (issue 15 item 3): IFO-ADRC step <= 0.5x the Python engine's time; IO-ADRC step >= 5x
+faster than pyadrc's StateSpace; compiled batch closed loop >= 3x the BatchADRC closed loop
+(scenario-steps/s, both cores).
 """
 from __future__ import annotations
 
@@ -24,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from ifoadrc_core.controllers import ADRCConfig, ADRCController, BatchADRC, pd_gains  # noqa: E402
 from ifoadrc_core.controllers._adrc import _Realization  # noqa: E402
 from ifoadrc_core.observers import ESOConfig  # noqa: E402
-from ifoadrc_core.plants import BatchLTIPlant, LTIPlantParams  # noqa: E402
+from ifoadrc_core.plants import BatchLTIPlant, LTIPlant, LTIPlantParams  # noqa: E402
 
 TS = 1.0 / 8000.0
 A_O, B0, WO, G = 26.08, 383.635, 700.0, 0.75
@@ -83,10 +89,26 @@ class PythonComposed:
     """The composed state space as generated straight-line pure-Python float code (any K)."""
 
     def __init__(self, real: _Realization) -> None:
-        from ifoadrc_core.controllers._kernels import _PythonKernel
+        from ifoadrc_core.controllers._reference import _PythonKernel
 
         self.k = _PythonKernel(real.A, real.B, real.c_u, real.d_u, 1.0, -np.inf, np.inf, None)
         self.step = self.k.step
+
+
+def pyadrc_step(cfg: ADRCConfig):
+    """pyadrc 0.6.1 ``StateSpace`` (second order, the same b0, ts and observer bandwidth; closed-loop
+    bandwidth from kp = w_cl^2) as ``step(r, y) -> u`` (the previous u fed back, as pyadrc expects)."""
+    import pyadrc
+
+    adrc = pyadrc.StateSpace(order=2, delta=cfg.ts_s, b0=cfg.eso.b0, w_cl=float(np.sqrt(cfg.kp)),
+                             k_eso=cfg.eso.omega_o_rad_s / np.sqrt(cfg.kp))
+    last = [0.0]
+
+    def step(r: float, y: float) -> float:
+        last[0] = adrc(y, last[0], r)
+        return last[0]
+
+    return step
 
 
 def closed_loop_y(cfg: ADRCConfig, n: int) -> list[float]:
@@ -148,6 +170,28 @@ def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block
     return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates))
 
 
+def compiled_batch_rate(cfgs, params, n_steps: int, repeats: int = 3) -> tuple[float, float]:
+    """Scenario-steps/s of the compiled parallel closed loop (``run_lti_batch``), median (best) of
+    ``repeats`` runs of n_steps samples (after one warm-up run that compiles or loads the kernel);
+    the packing of the controllers (one ADRCController per scenario) is excluded."""
+    from ifoadrc_core.simulation import _compiled_batch as cb
+
+    run = cb.run_lti_batch
+    run(cfgs[:2], params[:2], 10)
+    cbufs = cb._stack([ADRCController(c)._kernel.buf for c in cfgs])
+    pbufs = cb._stack([LTIPlant(p)._buf for p in params])
+    b = np.array([p.b for p in params])
+    S = len(cfgs)
+    out = []
+    for _ in range(repeats):
+        cbu, pbu = cbufs.copy(), pbufs.copy()
+        Y, U = np.zeros((S, n_steps)), np.zeros((S, n_steps))
+        t0 = time.perf_counter()
+        cb._lti_loop(cbu, pbu, b, np.ones(n_steps), np.zeros((S, n_steps)), Y, U)
+        out.append(S * n_steps / (time.perf_counter() - t0))
+    return statistics.median(out), max(out)
+
+
 def replay_rate(step_fn, Y: np.ndarray, block: int) -> float:
     """Median scenario-steps/s of step_fn(r, Y[k]) over blocks of the recorded measurements."""
     S = Y.shape[1]
@@ -179,9 +223,10 @@ def main(argv: list[str] | None = None) -> int:
           f"load average at start {os.getloadavg()[0]:.2f})\n")
     print("## Single controller step (Section V, IRID order 7, 8 kHz), median us per step\n")
     print(f"Replay of the measurements of a closed-loop step run ({n_samples} samples, blocks of {n_block}).\n")
-    print("| algorithm | states | ours (engine) | other engine | naive composed numpy | per-filter stepping | "
-          "pure-Python composed | ours vs naive | ours vs per-filter |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| algorithm | states | compiled (ours) | Python engine (former) | compiled / Python | "
+          "naive composed numpy | per-filter stepping | pure-Python composed | pyadrc StateSpace | "
+          "pyadrc / compiled |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     single = {}
     kinds = [k.strip() for k in args.kinds.split(",")]
     for kind in kinds:
@@ -189,19 +234,29 @@ def main(argv: list[str] | None = None) -> int:
         ys = closed_loop_y(cfg, n_samples)
         ctrl = ADRCController(cfg)
         real = ctrl._real
-        other = ADRCController(cfg, engine="numpy" if ctrl.engine == "python" else "python")
+        former = ADRCController(cfg, engine="auto")
+        # the former engine's per-instance step (the generated closure ADRCController.step was bound to)
+        former_step = former._kernel.step
+        third = ys[:n_samples // 3]
         t_ours = time_per_call(ctrl.step, ys, n_block)
         best = time_per_call.best
-        t_other = time_per_call(other.step, ys[:n_samples // 3], n_block)
-        t_naive = time_per_call(NaiveComposed(real).step, ys[:n_samples // 3], n_block)
-        t_filt = time_per_call(PerFilter(real).step, ys[:n_samples // 3], n_block)
-        t_py = time_per_call(PythonComposed(real).step, ys[:n_samples // 3], n_block)
-        single[kind] = t_ours
-        print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} ({ctrl.engine}; best {best:.2f}) | "
-              f"{t_other:.2f} ({other.engine}) | "
-              f"{t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | {t_naive / t_ours:.1f}x | {t_filt / t_ours:.1f}x |")
+        t_former = time_per_call(former_step, ys, n_block)
+        t_naive = time_per_call(NaiveComposed(real).step, third, n_block)
+        t_filt = time_per_call(PerFilter(real).step, third, n_block)
+        t_py = time_per_call(PythonComposed(real).step, third, n_block)
+        t_pyadrc = time_per_call(pyadrc_step(cfg), third, n_block) if kind == "io" else float("nan")
+        single[kind] = (t_ours, t_former, t_pyadrc)
+        print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} (best {best:.2f}) | {t_former:.2f} ({former.engine}) | "
+              f"{t_ours / t_former:.2f}x | {t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | "
+              + (f"{t_pyadrc:.2f} | {t_pyadrc / t_ours:.1f}x |" if kind == "io" else "- | - |"))
     if "ifo" in single:
-        print(f"\nIFO-ADRC target <= 5 us: {'met' if single['ifo'] <= 5.0 else 'NOT met'} ({single['ifo']:.2f} us)\n")
+        t_ours, t_former, _ = single["ifo"]
+        print(f"\nIFO-ADRC step target <= 0.5x the Python engine: {'met' if t_ours <= 0.5 * t_former else 'NOT met'} "
+              f"({t_ours / t_former:.2f}x: {t_ours:.2f} vs {t_former:.2f} us)")
+    if "io" in single:
+        t_ours, _, t_pyadrc = single["io"]
+        print(f"IO-ADRC step target >= 5x faster than pyadrc StateSpace: {'met' if t_pyadrc >= 5 * t_ours else 'NOT met'} "
+              f"({t_pyadrc / t_ours:.1f}x: {t_ours:.2f} vs {t_pyadrc:.2f} us)\n")
 
     S = args.scenarios
     rng = np.random.default_rng(0)
@@ -212,8 +267,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Closed-loop unit step, {n_steps} samples in blocks of {block}: median (best) block; the per-scenario "
           f"loop and the dense engine replay the recorded measurements.\n")
     print("| algorithm | BatchADRC (auto): controller | closed loop incl. BatchLTIPlant | dense engine | "
-          "per-scenario loop (100 ADRCController) | auto vs loop |")
-    print("|---|---|---|---|---|---|")
+          "per-scenario loop (100 ADRCController) | compiled batch closed loop (run_lti_batch) | "
+          "compiled / BatchADRC closed loop |")
+    print("|---|---|---|---|---|---|---|")
     rates = {}
     for kind in kinds:
         cfgs = [config(kind, omega_o=rng.uniform(400.0, 1000.0), gain_scale=rng.uniform(0.8, 1.2))
@@ -238,15 +294,16 @@ def main(argv: list[str] | None = None) -> int:
             return [c.step(1.0, yi) for c, yi in zip(ctrls, y.tolist())]
 
         r_loop_sc = replay_rate(loop, Ys, block)
-        rates[kind] = r_ctrl[0]
+        r_comp = compiled_batch_rate(cfgs, params, n_steps)
+        rates[kind] = (r_loop[0], r_comp[0])
         f = lambda m: f"{m[0]:.3g} ({m[1]:.3g})"  # noqa: E731
-        print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | "
-              f"{r_ctrl[0] / r_loop_sc[0]:.0f}x |")
+        print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | {f(r_comp)} | "
+              f"{r_comp[0] / r_loop[0]:.1f}x |")
     print(f"\nload average at the end {__import__('os').getloadavg()[0]:.2f} (other processes share the CPUs: "
           f"compare the columns of one run, not runs)")
-    ok = min(rates.values()) >= 3e6
-    print(f"\nbatch target >= 3e6 scenario-steps/s (controller): {'met' if ok else 'NOT met'} ("
-          + ", ".join(f"{k.upper()} {v:.3g}" for k, v in rates.items()) + ")")
+    ok = all(c >= 3.0 * b for b, c in rates.values())
+    print(f"\nbatch target: compiled closed loop >= 3x the BatchADRC closed loop: {'met' if ok else 'NOT met'} ("
+          + ", ".join(f"{k.upper()} {c / b:.1f}x" for k, (b, c) in rates.items()) + ")")
     return 0
 
 

@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["jit", "entry", "CACHE_DIR", "cache_dir"]
+__all__ = ["jit", "jit_parallel", "prange", "entry", "CACHE_DIR", "cache_dir"]
 
 
 def _writable(d: Path) -> bool:
@@ -72,6 +72,14 @@ if CACHE_DIR and numba.config.CACHE_DIR != CACHE_DIR:  # numba was imported befo
 def jit(fn: Callable) -> Any:
     """``numba.njit`` with the package's cache setting (compiled lazily, on the first call)."""
     return numba.njit(cache=CACHE_DIR is not None)(fn)
+
+
+def jit_parallel(fn: Callable) -> Any:
+    """:func:`jit` with ``parallel=True``: ``numba.prange`` loops run on all cores."""
+    return numba.njit(cache=CACHE_DIR is not None, parallel=True)(fn)
+
+
+prange = numba.prange
 
 
 def entry(kernel: Any, signature: str) -> Callable:

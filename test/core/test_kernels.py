@@ -140,3 +140,23 @@ def test_compiled_traces_equal_the_python_engine(kind, method, realization):
     assert sat_b.any()  # the scenario exercises the limits
     differ = np.flatnonzero(sat_a != sat_b)
     assert differ.size == 0 if not linear else np.all(np.abs(np.abs(b["u"][differ]) - U_LIM) <= 10.0 * bound["u"])
+
+
+def test_compiled_lti_batch_equals_single_runs():
+    """One compiled parallel loop over mixed scenarios (IO K=5 and IFO K=37 padded into one array)
+    equals ADRCController + LTIPlant run one by one, bit for bit (the same kernels)."""
+    from ifoadrc_core.simulation._compiled_batch import run_lti_batch
+
+    cfgs = [config("io", "irid", "faithful"), config("ifo", "oustaloup", "integral"),
+            config("fo", "irid", "faithful").replace(kp=300.0)]
+    params = [LTIPlantParams(a=(0.0, A_O * f), b=B0 * g, ts_s=TS) for f, g in ((1.0, 1.0), (1.5, 0.9), (0.7, 1.0))]
+    n = 400
+    dist = np.where(np.arange(n) >= n // 2, 0.3 * B0, 0.0)
+    Y, U = run_lti_batch(cfgs, params, n, 1.0, dist)
+    for s, (cfg, p) in enumerate(zip(cfgs, params)):
+        ctrl, plant = ADRCController(cfg), LTIPlant(p)
+        for k in range(n):
+            y = plant.output
+            u = ctrl.step(1.0, y)
+            assert (Y[s, k], U[s, k]) == (y, u), (s, k)
+            plant.step(u, dist[k])

@@ -1,0 +1,83 @@
+"""Compiled closed-loop batch of the Section V loop (``eq_53_`` plant, IO/FO/IFO-ADRC): all scenarios
+in one numba loop, spread over the cores.
+
+Per scenario s and sample k (the sample convention of ``LTIPlant`` and ``ADRCController``)::
+
+    y_k = x_0                                   (measurement)
+    u_k = adrc_sample(controller_s, r_k, y_k)   (controllers/_kernels: command, limits, ESO update)
+    x  <- Phi x + Gamma (b u_k + d_k)           (plants/_lti: exact ZOH)
+
+with each scenario's own packed controller and plant arrays, so a batch equals S single runs of
+``ADRCController`` and ``LTIPlant`` (the same compiled kernels, bit for bit).
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .._jit import jit_parallel, prange
+from ..controllers import ADRCConfig, ADRCController
+from ..controllers._kernels import adrc_sample
+from ..plants import LTIPlant, LTIPlantParams
+from ..plants._lti import lti_advance
+
+__all__ = ["run_lti_batch"]
+
+
+@jit_parallel
+def _lti_loop(cbufs, pbufs, b, r, d, Y, U):
+    S, N = Y.shape
+    for s in prange(S):
+        cb = cbufs[s]
+        pb = pbufs[s]
+        ox = 1 + int(pb[0]) * (int(pb[0]) + 1)
+        for k in range(N):
+            y = pb[ox]
+            u = adrc_sample(cb, r[k], y, cb[:0], False, 0.0, False)
+            Y[s, k] = y
+            U[s, k] = u
+            lti_advance(pb, b[s] * u + d[s, k])
+
+
+def _stack(rows: list[np.ndarray]) -> np.ndarray:
+    out = np.zeros((len(rows), max(r.size for r in rows)))
+    for i, r in enumerate(rows):
+        out[i, :r.size] = r
+    return out
+
+
+def run_lti_batch(controllers: Sequence[ADRCConfig], plants: Sequence[LTIPlantParams], n_samples: int,
+                  reference: float | np.ndarray = 1.0,
+                  disturbance: float | np.ndarray = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """S Section V closed loops from rest, compiled and in parallel.
+
+    Parameters
+    ----------
+    controllers, plants : one ``ADRCConfig`` and one input-side ``LTIPlantParams`` per scenario.
+    n_samples : samples N per run.
+    reference : r_k, a number or shape (N,).
+    disturbance : d_k (the plant's input-side d, units of y / s^m), a number, shape (N,) or (S, N).
+
+    Returns
+    -------
+    (y, u) : ndarray, shape (S, N)
+        Measurement and applied command of every sample.
+    """
+    controllers, plants = list(controllers), list(plants)
+    S = len(controllers)
+    if S == 0 or len(plants) != S:
+        raise ValueError(f"plants of length {len(plants)} is out of range: give one plant per controller ({S}), S >= 1")
+    if any(p.disturbance_side != "input" for p in plants):
+        raise ValueError("disturbance_side is out of range: the compiled batch models input disturbances only")
+    N = int(n_samples)
+    if N < 1:
+        raise ValueError(f"n_samples={n_samples!r} is out of range: it must be an integer >= 1")
+    cbufs = _stack([ADRCController(c)._kernel.buf for c in controllers])
+    pbufs = _stack([LTIPlant(p)._buf for p in plants])
+    b = np.array([p.b for p in plants])
+    r = np.broadcast_to(np.asarray(reference, dtype=float), (N,)).copy()
+    d = np.ascontiguousarray(np.broadcast_to(np.asarray(disturbance, dtype=float), (S, N)))
+    Y, U = np.zeros((S, N)), np.zeros((S, N))
+    _lti_loop(cbufs, pbufs, b, r, d, Y, U)
+    return Y, U
