@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["jit", "jit_parallel", "prange", "entry", "CACHE_DIR", "cache_dir"]
+__all__ = ["jit", "jit_parallel", "entry", "CACHE_DIR", "cache_dir"]
 
 
 def _writable(d: Path) -> bool:
@@ -63,23 +63,52 @@ CACHE_DIR = cache_dir()
 if CACHE_DIR:
     os.environ.setdefault("NUMBA_CACHE_DIR", CACHE_DIR)
 
-import numba  # noqa: E402  (after NUMBA_CACHE_DIR is decided)
+_LAZY: list["_Lazy"] = []
 
-if CACHE_DIR and numba.config.CACHE_DIR != CACHE_DIR:  # numba was imported before us
-    numba.config.CACHE_DIR = CACHE_DIR
+
+class _Lazy:
+    """A kernel before numba is imported: the first call (or :func:`entry`) imports numba, turns every
+    registered kernel into its ``numba.njit`` dispatcher and puts the dispatchers into the modules'
+    globals, so kernels calling kernels compile against dispatchers. Processes that never run a
+    kernel (the PMSM plant node, the recorder, the bag commands) never import numba."""
+
+    def __init__(self, fn: Callable, parallel: bool) -> None:
+        self.fn, self.parallel, self.dispatcher = fn, parallel, None
+        self.__name__, self.__doc__, self.__wrapped__ = fn.__name__, fn.__doc__, fn
+        _LAZY.append(self)
+
+    def materialize(self) -> Any:
+        if self.dispatcher is None:
+            _materialize_all()
+        return self.dispatcher
+
+    def __call__(self, *args: Any) -> Any:
+        return self.materialize()(*args)
+
+
+def _materialize_all() -> None:
+    import numba
+
+    if CACHE_DIR and numba.config.CACHE_DIR != CACHE_DIR:  # numba was imported before us
+        numba.config.CACHE_DIR = CACHE_DIR
+    for lz in _LAZY:
+        if lz.dispatcher is None:
+            lz.dispatcher = numba.njit(cache=CACHE_DIR is not None, parallel=lz.parallel)(lz.fn)
+    for lz in _LAZY:
+        g = lz.fn.__globals__
+        for name, value in list(g.items()):
+            if isinstance(value, _Lazy):
+                g[name] = value.dispatcher
 
 
 def jit(fn: Callable) -> Any:
-    """``numba.njit`` with the package's cache setting (compiled lazily, on the first call)."""
-    return numba.njit(cache=CACHE_DIR is not None)(fn)
+    """``numba.njit`` with the package's cache setting (numba imported and the kernel compiled on first use)."""
+    return _Lazy(fn, parallel=False)
 
 
 def jit_parallel(fn: Callable) -> Any:
     """:func:`jit` with ``parallel=True``: ``numba.prange`` loops run on all cores."""
-    return numba.njit(cache=CACHE_DIR is not None, parallel=True)(fn)
-
-
-prange = numba.prange
+    return _Lazy(fn, parallel=True)
 
 
 def entry(kernel: Any, signature: str) -> Callable:
@@ -96,4 +125,5 @@ def entry(kernel: Any, signature: str) -> Callable:
         The compiled function (arguments converted as that signature says; arrays must be
         C-contiguous float64 as declared).
     """
-    return kernel.compile(signature)
+    disp = kernel.materialize() if isinstance(kernel, _Lazy) else kernel
+    return disp.compile(signature)

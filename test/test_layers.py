@@ -57,6 +57,7 @@ EXCLUSIVE = {"matplotlib": ("studies",), **{name: ("bags",) for name in BAG_LIBR
 #: its import); every other unit imports at module top.
 LAZY_ALLOWED = {**{u: frozenset() for tier in TIERS for u in tier},
                 "bags": BAG_LIBRARIES, "studies": PLOTTING, "plants": frozenset({"yaml"}),
+                "_jit": frozenset({"numba"}),  # numba on the first kernel call only (start-up of nodes without kernels)
                 "ifoadrc_ros": ROS_PACKAGES}
 
 def _modules() -> dict[str, Path]:

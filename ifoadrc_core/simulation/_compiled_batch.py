@@ -15,8 +15,9 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from numba import prange
 
-from .._jit import jit_parallel, prange
+from .._jit import jit_parallel
 from ..controllers import ADRCConfig, ADRCController
 from ..controllers._kernels import adrc_sample
 from ..plants import LTIPlant, LTIPlantParams
