@@ -7,27 +7,33 @@ signature. :func:`entry` compiles one fixed signature and returns numba's direct
 compiled CPython wrapper, without the dispatcher's type resolution: ~0.15 us per call instead of
 ~0.3 us), so a kernel has exactly one specialization however callers spell their numbers.
 
-Cache (numba's on-disk cache of compiled machine code, keyed by the source's content hash):
+Cache (numba's on-disk cache of compiled machine code). numba keys a cached function on its own
+file's content only, not on the kernels it calls from other files (a stale inlined ``adrc_sample``
+would survive an edit of ``_kernels.py``), so the directory carries a hash of every kernel source
+of the package (``KERNEL_SOURCES``): any change of them starts a fresh cache. The base directory:
 
-1. ``NUMBA_CACHE_DIR`` if the user set it (numba's own rule);
-2. else ``__pycache__`` next to the source when that directory is writable (a clone, an editable
-   install, a user site-packages);
+1. ``$NUMBA_CACHE_DIR/ifoadrc`` if the user set ``NUMBA_CACHE_DIR``;
+2. else ``ifoadrc_core/__pycache__/numba`` when writable (a clone, an editable install, a user
+   site-packages);
 3. else (read-only install prefix, e.g. a system ROS install) ``$XDG_CACHE_HOME/ifoadrc/numba``
-   (default ``~/.cache/ifoadrc/numba``), set as numba's ``CACHE_DIR``;
+   (default ``~/.cache/ifoadrc/numba``);
 4. else no cache: every process compiles again (slower start, same results).
 
-numba writes cache files to a unique temporary name and renames them into place, so parallel
-processes (pytest-xdist, several nodes) compiling the same kernel at once are safe; the last
-writer wins with identical content.
+numba's process-wide ``config.CACHE_DIR`` is set to ``<base>/<hash>`` when the first kernel is
+used. numba writes each cache file under a unique temporary name and renames it into place, so
+parallel processes (several test workers, the nodes of a stack) compiling the same kernel at once
+are safe: the last writer wins with identical content. Old ``<hash>`` directories are left for
+the user to delete.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["jit", "jit_parallel", "entry", "CACHE_DIR", "cache_dir"]
+__all__ = ["jit", "jit_parallel", "entry", "python", "CACHE_DIR", "cache_dir"]
 
 
 def _writable(d: Path) -> bool:
@@ -40,28 +46,42 @@ def _writable(d: Path) -> bool:
         return False
 
 
+#: The files whose kernels call each other (hashed into the cache directory, see the module docstring).
+KERNEL_SOURCES = ("_jit.py", "controllers/_kernels.py", "fractional/_filter.py", "plants/_lti.py",
+                  "simulation/_compiled_batch.py")
+
+
+def _sources_hash() -> str:
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for rel in KERNEL_SOURCES:
+        h.update(rel.encode())
+        h.update((root / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def cache_dir() -> str | None:
     """The directory numba caches the kernels in (see the module docstring), or None (no cache).
 
     Returns
     -------
     str or None
-        ``""`` means numba's in-tree ``__pycache__`` next to each source file.
     """
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return os.environ["NUMBA_CACHE_DIR"]
-    if _writable(Path(__file__).resolve().parent / "__pycache__"):
-        return ""
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ifoadrc" / "numba"
-    if _writable(base):
-        return str(base)
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    if user:
+        bases = [Path(user) / "ifoadrc"]
+    else:
+        bases = [Path(__file__).resolve().parent / "__pycache__" / "numba",
+                 Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ifoadrc" / "numba"]
+    tag = _sources_hash()
+    for base in bases:
+        if _writable(base / tag):
+            return str(base / tag)
     return None
 
 
-#: Where the kernels are cached ("" = next to the sources, None = not cached); fixed at import.
+#: Where the kernels are cached (None: not cached); fixed at import.
 CACHE_DIR = cache_dir()
-if CACHE_DIR:
-    os.environ.setdefault("NUMBA_CACHE_DIR", CACHE_DIR)
 
 _LAZY: list["_Lazy"] = []
 
@@ -89,7 +109,7 @@ class _Lazy:
 def _materialize_all() -> None:
     import numba
 
-    if CACHE_DIR and numba.config.CACHE_DIR != CACHE_DIR:  # numba was imported before us
+    if CACHE_DIR:
         numba.config.CACHE_DIR = CACHE_DIR
     for lz in _LAZY:
         if lz.dispatcher is None:
@@ -109,6 +129,11 @@ def jit(fn: Callable) -> Any:
 def jit_parallel(fn: Callable) -> Any:
     """:func:`jit` with ``parallel=True``: ``numba.prange`` loops run on all cores."""
     return _Lazy(fn, parallel=True)
+
+
+def python(kernel: Any) -> Callable:
+    """The plain Python function of a :func:`jit` kernel (runs in the interpreter, compiles nothing)."""
+    return kernel.fn if isinstance(kernel, _Lazy) else kernel.py_func
 
 
 def entry(kernel: Any, signature: str) -> Callable:

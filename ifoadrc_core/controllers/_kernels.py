@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .._jit import entry, jit
+from .._jit import entry, jit, python
 from ._reference import make_reference_kernel  # only for engine != "compiled" (tests, bench baseline)
 
 __all__ = ["CompiledKernel", "adrc_sample", "layout", "HEADER"]
@@ -35,25 +35,24 @@ _NO_DR = np.zeros(0)
 @jit
 def layout(buf):
     """Offsets in ``buf`` after the header: state x (K), record [x_k, u, r, y, dr] (K + 3 + n_dr),
-    scratch (K), A^T (K*K; A[i, j] at oA + j K + i), B^T (K*(3 + n_dr), columns [r, y, u, dr]),
+    A^T (K*K; A[i, j] at oA + j K + i), B^T (K*(3 + n_dr), columns [r, y, u, dr]),
     c (K), d (2 + n_dr: [r, y, dr]), history ring (capacity x [r, y, u])."""
     K = int(buf[_K])
     nd = int(buf[_NDR])
     ox = HEADER
     orec = ox + K
-    osc = orec + K + 3 + nd
-    oA = osc + K
+    oA = orec + K + 3 + nd
     oB = oA + K * K
     oc = oB + K * (3 + nd)
     od = oc + K
     oh = od + 2 + nd
-    return K, nd, ox, orec, osc, oA, oB, oc, od, oh
+    return K, nd, ox, orec, oA, oB, oc, od, oh
 
 
 @jit
 def adrc_sample(buf, r, y, dr, has_dr, u_applied, has_applied):
     """One sample (module docstring): command, limits, record, state update; returns the applied u."""
-    K, nd, ox, orec, osc, oA, oB, oc, od, oh = layout(buf)
+    K, nd, ox, orec, oA, oB, oc, od, oh = layout(buf)
     # u_cmd = c x + d_r r + d_y y + d_dr dr
     u = 0.0
     for i in range(K):
@@ -160,10 +159,10 @@ class CompiledKernel:
         nd = B.shape[1] - 3
         self.K, self.n_dr, self.hist_cap = K, nd, int(hist_cap)
         self.c, self.d = np.asarray(c, dtype=float), np.asarray(d, dtype=float)
-        n = HEADER + K + (K + 3 + nd) + K + K * K + K * (3 + nd) + K + (2 + nd) + 3 * self.hist_cap
+        n = HEADER + K + (K + 3 + nd) + K * K + K * (3 + nd) + K + (2 + nd) + 3 * self.hist_cap
         buf = np.zeros(n)
         buf[:HEADER] = (0.0, decay, lo, hi, K, nd, self.hist_cap, 0, 0)
-        _, _, self._ox, self._orec, _, oA, oB, oc, od, self._oh = layout(buf)
+        _, _, self._ox, self._orec, oA, oB, oc, od, self._oh = python(layout)(buf)
         buf[oA:oB] = np.asarray(A, dtype=float).T.ravel()
         buf[oB:oc] = np.asarray(B, dtype=float).T.ravel()
         buf[oc:od] = self.c

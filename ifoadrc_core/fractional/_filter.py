@@ -89,14 +89,16 @@ def cascade_step(buf, x):
 
 _HEADER = 5  # n_sec, M (FIR taps, 0: none), ring position, state dimension (incl. FIR), gain
 _STEP_SIG = "float64(float64[::1], float64)"
-_step_entry = None
 
 
-def _step_function():
-    global _step_entry
-    if _step_entry is None:
-        _step_entry = entry(cascade_step, _STEP_SIG)
-    return _step_entry
+def _first_step(buf: np.ndarray, x: float) -> float:
+    """Compile (or load) :func:`cascade_step` on the first sample of the process, then use it."""
+    global _step
+    _step = entry(cascade_step, _STEP_SIG)
+    return _step(buf, x)
+
+
+_step = _first_step  # filters that are only composed into a controller never compile it
 
 
 def _section_ss(sec: np.ndarray, o: int) -> tuple:
@@ -166,11 +168,10 @@ class FractionalFilter:
         if m:
             buf[o + n_state:o + n_state + m] = self._fir
             self._ring = buf[o + n_state + m:]
-        self._step = _step_function()
 
     def step(self, x: float) -> float:
         """One sample: y[n] = H(z) x[n] (compiled, O(order); FIR: O(M))."""
-        return self._step(self._buf, x)
+        return _step(self._buf, x)
 
     @property
     def _pos(self) -> int:

@@ -143,14 +143,16 @@ def lti_advance(buf, v):
 
 
 _ADVANCE_SIG = "float64(float64[::1], float64)"
-_advance_entry = None
 
 
-def _advance_function():
-    global _advance_entry
-    if _advance_entry is None:
-        _advance_entry = entry(lti_advance, _ADVANCE_SIG)
-    return _advance_entry
+def _first_advance(buf: np.ndarray, v: float) -> float:
+    """Compile (or load) :func:`lti_advance` on the first sample of the process, then use it."""
+    global _advance
+    _advance = entry(lti_advance, _ADVANCE_SIG)
+    return _advance(buf, v)
+
+
+_advance = _first_advance
 
 
 class LTIPlant:
@@ -175,19 +177,17 @@ class LTIPlant:
         m = params.m
         self._buf = np.concatenate([[m], self._phi.ravel(), self._gam, np.zeros(m)])
         self._x = self._buf[1 + m * m + m:]  # (y, ..., y^(m-1)), a view of the compiled kernel's array
-        self._advance = _advance_function()
         self.reset()
 
     def __getstate__(self) -> dict:
         st = dict(self.__dict__)
-        del st["_x"], st["_advance"]  # a view of _buf and the compiled function: rebuilt
+        del st["_x"]  # a view of _buf: rebuilt
         return st
 
     def __setstate__(self, st: dict) -> None:
         self.__dict__.update(st)
         m = self.params.m
         self._x = self._buf[1 + m * m + m:]
-        self._advance = _advance_function()
 
     def reset(self) -> None:
         """Back to x0 at t = 0."""
@@ -240,7 +240,7 @@ class LTIPlant:
             v = self._b * u + d
             if self._d_fun is not None:
                 v += self._d_fun(self.t_s)
-        self._advance(self._buf, v)
+        _advance(self._buf, v)
         self._k += 1
         return self.output
 
