@@ -50,18 +50,20 @@ def layout(buf):
 
 
 @jit
-def adrc_sample(buf, r, y, dr, has_dr, u_applied, has_applied):
-    """One sample (module docstring): command, limits, record, state update; returns the applied u."""
+def adrc_sample(buf, acc, r, y, dr, has_dr, u_applied, has_applied):
+    """One sample (module docstring): command, limits, record, state update; returns the applied u.
+    ``acc``: scratch of K values (the new state, accumulated)."""
     K, nd, ox, orec, oA, oB, oc, od, oh = layout(buf)
+    x, A, B, c, d = buf[ox:ox + K], buf[oA:oB], buf[oB:oc], buf[oc:od], buf[od:oh]
     # u_cmd = c x + d_r r + d_y y + d_dr dr
     u = 0.0
     for i in range(K):
-        u += buf[oc + i] * buf[ox + i]
-    u += buf[od] * r
-    u += buf[od + 1] * y
+        u += c[i] * x[i]
+    u += d[0] * r
+    u += d[1] * y
     if has_dr:
         for j in range(nd):
-            u += buf[od + 2 + j] * dr[j]
+            u += d[2 + j] * dr[j]
     # bumpless fade and limits
     f = buf[_FADE]
     if f != 0.0:
@@ -76,27 +78,26 @@ def adrc_sample(buf, r, y, dr, has_dr, u_applied, has_applied):
         u = u_applied
     # record of this sample [x_k, u, r, y, dr]
     for i in range(K):
-        buf[orec + i] = buf[ox + i]
+        buf[orec + i] = x[i]
     buf[orec + K] = u
     buf[orec + K + 1] = r
     buf[orec + K + 2] = y
     for j in range(nd):
         buf[orec + K + 3 + j] = dr[j] if has_dr else 0.0
-    # x <- A x + B [r, y, u, dr]: column by column (contiguous, vectorizable), so that each
-    # row is still summed left to right: A[i, 0] x_0 + ... + A[i, K-1] x_{K-1} + B[i, 0] r + ...
-    x = buf[ox:ox + K]
-    acc = np.zeros(K)
+    # x <- A x + B [r, y, u, dr]: A and B are stored by columns (A[i, j] = A[j K + i]) so that the
+    # inner loop is contiguous (vectorizable) while each row is still summed left to right:
+    # A[i, 0] x_0 + ... + A[i, K-1] x_{K-1} + B[i, 0] r + B[i, 1] y + B[i, 2] u (+ B[i, 3 + j] dr_j)
+    for i in range(K):
+        acc[i] = 0.0
     for j in range(K):
-        col = buf[oA + j * K:oA + (j + 1) * K]
         xj = x[j]
         for i in range(K):
-            acc[i] += col[i] * xj
+            acc[i] += A[j * K + i] * xj
     ne = 3 + nd if has_dr else 3
     for j in range(ne):
-        col = buf[oB + j * K:oB + (j + 1) * K]
         e = r if j == 0 else (y if j == 1 else (u if j == 2 else dr[j - 3]))
         for i in range(K):
-            acc[i] += col[i] * e
+            acc[i] += B[j * K + i] * e
     for i in range(K):
         x[i] = acc[i]
     # warm-start history ring of (r, y, u)
@@ -115,13 +116,13 @@ def adrc_sample(buf, r, y, dr, has_dr, u_applied, has_applied):
 @jit
 def adrc_step(buf, r, y):
     """The common sample: no reference derivatives, the computed u applied."""
-    return adrc_sample(buf, r, y, buf[:0], False, 0.0, False)
+    return adrc_sample(buf, np.empty(int(buf[_K])), r, y, buf[:0], False, 0.0, False)
 
 
 @jit
 def adrc_step_general(buf, r, y, dr, u_applied, has_applied):
     """A sample with reference derivatives and/or an externally applied u."""
-    return adrc_sample(buf, r, y, dr, True, u_applied, has_applied)
+    return adrc_sample(buf, np.empty(int(buf[_K])), r, y, dr, True, u_applied, has_applied)
 
 
 _STEP_SIG = "float64(float64[::1], float64, float64)"

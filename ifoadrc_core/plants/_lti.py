@@ -123,22 +123,23 @@ def zoh_matrices(p: LTIPlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 @jit
 def lti_advance(buf, v):
-    """``x <- Phi x + Gamma v`` on the packed ``buf = [m, Phi (row-major), Gamma, x]``; returns y = x_0.
+    """``x <- Phi x + Gamma v`` on the packed ``buf = [m, Phi (row-major), Gamma, x, scratch (m)]``;
+    returns y = x_0.
 
     Row i: ``Phi[i, 0] x_0 + ... + Phi[i, m-1] x_{m-1} + Gamma[i] v``, summed left to right.
     """
     m = int(buf[0])
     og = 1 + m * m
     ox = og + m
-    new = np.empty(m)
+    on = ox + m
     for i in range(m):
         acc = 0.0
         for j in range(m):
             acc += buf[1 + i * m + j] * buf[ox + j]
         acc += buf[og + i] * v
-        new[i] = acc
+        buf[on + i] = acc
     for i in range(m):
-        buf[ox + i] = new[i]
+        buf[ox + i] = buf[on + i]
     return buf[ox]
 
 
@@ -175,8 +176,8 @@ class LTIPlant:
             raise ValueError(f"x0 of shape {self._x0.shape} is out of range: expected {params.m} values "
                              f"(y, ..., y^(m-1))")
         m = params.m
-        self._buf = np.concatenate([[m], self._phi.ravel(), self._gam, np.zeros(m)])
-        self._x = self._buf[1 + m * m + m:]  # (y, ..., y^(m-1)), a view of the compiled kernel's array
+        self._buf = np.concatenate([[m], self._phi.ravel(), self._gam, np.zeros(2 * m)])
+        self._x = self._buf[1 + m * m + m:1 + m * m + 2 * m]  # (y, ..., y^(m-1)), a view of the kernel's array
         self.reset()
 
     def __getstate__(self) -> dict:
@@ -187,7 +188,7 @@ class LTIPlant:
     def __setstate__(self, st: dict) -> None:
         self.__dict__.update(st)
         m = self.params.m
-        self._x = self._buf[1 + m * m + m:]
+        self._x = self._buf[1 + m * m + m:1 + m * m + 2 * m]
 
     def reset(self) -> None:
         """Back to x0 at t = 0."""

@@ -30,15 +30,18 @@ __all__ = ["run_lti_batch"]
 def _lti_loop(cbufs, pbufs, b, r, d, Y, U):
     S, N = Y.shape
     for s in prange(S):
-        cb = cbufs[s]
-        pb = pbufs[s]
+        cb = cbufs[s].copy()  # private copies: no reference counts shared between threads
+        pb = pbufs[s].copy()
         ox = 1 + int(pb[0]) * (int(pb[0]) + 1)
+        acc = np.empty(cbufs.shape[1])
         for k in range(N):
             y = pb[ox]
-            u = adrc_sample(cb, r[k], y, cb[:0], False, 0.0, False)
+            u = adrc_sample(cb, acc, r[k], y, cb[:0], False, 0.0, False)
             Y[s, k] = y
             U[s, k] = u
             lti_advance(pb, b[s] * u + d[s, k])
+        cbufs[s] = cb
+        pbufs[s] = pb
 
 
 def _stack(rows: list[np.ndarray]) -> np.ndarray:
