@@ -28,7 +28,8 @@ from ..observers import LinearNetwork, add_eso, integer_ss
 from ..observers import Structured
 from ..statespace import SS
 from ._adrc_config import ADRCConfig
-from ._kernels import make_kernel
+from ._kernels import CompiledKernel
+from ._reference import make_reference_kernel  # only for engine != "compiled" (tests, bench baseline)
 
 __all__ = ["ADRCController", "controller_network"]
 
@@ -150,8 +151,13 @@ class ADRCController:
         self._real = real
         self._K = real.K
         h = deque(hist, maxlen=cfg.warm_start_samples) if cfg.warm_start_samples else None
-        self._kernel = make_kernel(real.A, real.B, real.c_u, real.d_u, math.exp(-cfg.ts_s / cfg.bumpless_tau_s),
-                                   cfg.u_min, cfg.u_max, h, self._engine)
+        decay = math.exp(-cfg.ts_s / cfg.bumpless_tau_s)
+        if self._engine == "compiled":
+            self._kernel = CompiledKernel(real.A, real.B, real.c_u, real.d_u, decay, cfg.u_min, cfg.u_max,
+                                          cfg.warm_start_samples, () if h is None else h)
+        else:
+            self._kernel = make_reference_kernel(real.A, real.B, real.c_u, real.d_u, decay, cfg.u_min, cfg.u_max, h,
+                                                 self._engine)
         # the compiled sample adrc_step(buf, r, y) and its one array (None: a reference kernel)
         self._buf = getattr(self._kernel, "buf", None)
         self._fast = getattr(self._kernel, "step_fn", None)

@@ -16,15 +16,13 @@ pure-Python reference (``_reference``): for small K (the IO-ADRC) both give the 
 """
 from __future__ import annotations
 
-from collections import deque
 from typing import Sequence
 
 import numpy as np
 
 from .._jit import entry, jit, python
-from ._reference import make_reference_kernel  # only for engine != "compiled" (tests, bench baseline)
 
-__all__ = ["CompiledKernel", "adrc_sample", "layout", "HEADER"]
+__all__ = ["CompiledKernel", "KernelCommon", "adrc_sample", "layout", "HEADER"]
 
 #: Header of ``buf``: fade, decay, u_min, u_max, K, n_dr, history capacity, history length, history position.
 HEADER = 9
@@ -146,7 +144,28 @@ def _general_function():
     return _general
 
 
-class CompiledKernel:
+class KernelCommon:
+    """What every kernel (compiled and the ``_reference`` ones) computes the same way in Python:
+    the command for a given state (bumpless switch, output/update split) and the ``dr`` check."""
+
+    c: np.ndarray
+    d: np.ndarray
+    n_dr: int
+
+    def command(self, x: np.ndarray, r: float, y: float, drv: np.ndarray) -> float:
+        """``c x + d [r, y, dr]`` (the command before fade and limits) for a given state."""
+        d = self.d
+        return float(self.c @ x) + float(d[0]) * r + float(d[1]) * y + float(d[2:] @ drv)
+
+    def check_dr(self, dr) -> np.ndarray:
+        drv = np.zeros(self.n_dr) if dr is None else np.array(dr, dtype=float).ravel()
+        if drv.size != self.n_dr:
+            raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
+                             f"(r^(1)..r^(p), r^(top))")
+        return drv
+
+
+class CompiledKernel(KernelCommon):
     """Kernel for ``x <- A x + B [r, y, u, dr]``, ``u = clip(c x + d [r, y, dr] + fade)`` on one ``buf``.
 
     ``buf`` (see :func:`layout`) holds the parameters, the state, the record of the last sample,
@@ -196,18 +215,6 @@ class CompiledKernel:
         return _general_function()(self.buf, r, y, drv, 0.0 if u_applied is None else float(u_applied),
                                    u_applied is not None)
 
-    def command(self, x: np.ndarray, r: float, y: float, drv: np.ndarray) -> float:
-        """``c x + d [r, y, dr]`` (the command before fade and limits) for a given state."""
-        d = self.d
-        return float(self.c @ x) + float(d[0]) * r + float(d[1]) * y + float(d[2:] @ drv)
-
-    def check_dr(self, dr) -> np.ndarray:
-        drv = np.zeros(self.n_dr) if dr is None else np.array(dr, dtype=float).ravel()
-        if drv.size != self.n_dr:
-            raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
-                             f"(r^(1)..r^(p), r^(top))")
-        return drv
-
     def history(self) -> list[tuple[float, float, float]]:
         """The recorded (r, y, u) of the last samples, oldest first."""
         b, cap = self.buf, self.hist_cap
@@ -245,13 +252,3 @@ class CompiledKernel:
     def record(self) -> np.ndarray:
         """``[x_k, u_k, r_k, y_k, dr_k]`` of the last sample (the live view: read, do not keep)."""
         return self._rec
-
-
-def make_kernel(A: np.ndarray, B: np.ndarray, c: np.ndarray, d: np.ndarray, decay: float, lo: float,
-                hi: float, hist: deque | None, engine: str = "compiled"):
-    """The compiled kernel, or (``engine="python" | "numpy" | "auto"``) the pure-Python reference
-    (test oracle and benchmark baseline, ``_reference``)."""
-    if engine == "compiled":
-        cap = 0 if hist is None else (hist.maxlen or 0)
-        return CompiledKernel(A, B, c, d, decay, lo, hi, cap, () if hist is None else hist)
-    return make_reference_kernel(A, B, c, d, decay, lo, hi, hist, engine)

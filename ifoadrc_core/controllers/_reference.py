@@ -28,6 +28,8 @@ from typing import Callable
 
 import numpy as np
 
+from ._kernels import KernelCommon
+
 __all__ = ["make_reference_kernel", "PYTHON_MAX_STATES"]
 
 #: Largest state dimension stepped by generated pure-Python code (numpy above; see the benchmark).
@@ -38,7 +40,7 @@ def _lit(v: float) -> str:
     return repr(float(v))
 
 
-class _Base:
+class _Base(KernelCommon):
     """Shared parts: parameters ``p = [fade, decay, lo, hi]`` and the (r, y, u) history."""
 
     def __init__(self, A, B, c, d, decay: float, lo: float, hi: float, hist: deque | None) -> None:
@@ -56,17 +58,6 @@ class _Base:
     def clear_history(self) -> None:
         if self.hist is not None:
             self.hist.clear()
-
-    def command(self, x: np.ndarray, r: float, y: float, drv: np.ndarray) -> float:
-        d = self.d
-        return float(self.c @ x) + float(d[0]) * r + float(d[1]) * y + float(d[2:] @ drv)
-
-    def check_dr(self, dr) -> np.ndarray:
-        drv = np.zeros(self.n_dr) if dr is None else np.asarray(dr, dtype=float).ravel()
-        if drv.size != self.n_dr:
-            raise ValueError(f"dr of length {drv.size} is out of range: this controller takes {self.n_dr} values "
-                             f"(r^(1)..r^(p), r^(top))")
-        return drv
 
     def _limit(self, u: float) -> float:
         p = self.p
