@@ -160,3 +160,27 @@ def test_compiled_lti_batch_equals_single_runs():
             u = ctrl.step(1.0, y)
             assert (Y[s, k], U[s, k]) == (y, u), (s, k)
             plant.step(u, dist[k])
+
+
+def test_cache_dir_next_to_the_sources_else_user_cache_else_none(monkeypatch, tmp_path):
+    """The kernel cache: in the package's __pycache__ when writable, else $XDG_CACHE_HOME/ifoadrc/numba
+    (read-only install prefix), else no cache; NUMBA_CACHE_DIR wins; always under a hash of the kernel
+    sources (numba would not see an edit of a kernel that another file's kernel calls)."""
+    from pathlib import Path
+
+    from ifoadrc_core import _jit
+
+    pkg = Path(_jit.__file__).resolve().parent
+    tag = _jit._sources_hash()
+    writable = _jit._writable
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert _jit.cache_dir() == str(pkg / "__pycache__" / "numba" / tag)
+    monkeypatch.setattr(_jit, "_writable", lambda d: not Path(d).is_relative_to(pkg) and writable(d))
+    assert _jit.cache_dir() == str(tmp_path / "xdg" / "ifoadrc" / "numba" / tag)
+    assert (tmp_path / "xdg" / "ifoadrc" / "numba" / tag).is_dir()
+    monkeypatch.setattr(_jit, "_writable", lambda d: False)
+    assert _jit.cache_dir() is None
+    monkeypatch.setattr(_jit, "_writable", writable)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "user"))
+    assert _jit.cache_dir() == str(tmp_path / "user" / "ifoadrc" / tag)
