@@ -171,7 +171,7 @@ def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block
 
 
 def compiled_batch_rate(cfgs, params, n_steps: int, repeats: int = 3) -> tuple[float, float]:
-    """Scenario-steps/s of the compiled parallel closed loop (``run_lti_batch``), median (best) of
+    """Scenario-steps/s of the compiled closed loop on all cores (``run_lti_batch``), median (best) of
     ``repeats`` runs of n_steps samples (after one warm-up run that compiles or loads the kernel);
     the packing of the controllers (one ADRCController per scenario) is excluded."""
     from ifoadrc_core.simulation import _compiled_batch as cb
@@ -187,7 +187,7 @@ def compiled_batch_rate(cfgs, params, n_steps: int, repeats: int = 3) -> tuple[f
         cbu, pbu = cbufs.copy(), pbufs.copy()
         Y, U = np.zeros((S, n_steps)), np.zeros((S, n_steps))
         t0 = time.perf_counter()
-        cb._lti_loop(cbu, pbu, b, np.ones(n_steps), np.zeros((S, n_steps)), Y, U)
+        cb.run_loop(cbu, pbu, b, np.ones(n_steps), np.zeros((S, n_steps)), Y, U)
         out.append(S * n_steps / (time.perf_counter() - t0))
     return statistics.median(out), max(out)
 

@@ -144,23 +144,38 @@ def full_stack(repeat: int, duration_s: float) -> None:
     print(f"\n1) full stack, in-process: 0 -> 1000 r/min step, {duration_s:g} s of motor time "
           f"(best of {repeat}; objects built outside the timing, build time shown)")
     print(f"   {'speed loop':<10} {'estimates':<9} {'build (s)':>9} {'run (s)':>8} {'cpu (s)':>8} "
-          f"{'real-time factor':>17} {'us/tick':>8}")
+          f"{'real-time factor':>17} {'us/tick':>8} {'former Python engine (s)':>25} {'speed-up':>9}")
+    from ifoadrc_core.controllers import ADRCController
+
+    def best_run(sc) -> tuple[float, float, float]:
+        walls, cpus, builds = [], [], []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            plant, ctrl = sc.build()
+            builds.append(time.perf_counter() - t0)
+            t0, c0 = time.perf_counter(), time.process_time()
+            simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+        return min(walls), min(cpus), min(builds)
+
+    target = None
     for alg in ("io", "fo", "ifo"):
         for est in (False, True):
             sc = section6_scenario(alg, duration_s=duration_s).with_(log_estimates=est)
             ticks = int(round(duration_s / sc.servo.ts_s))
-            walls, cpus, builds = [], [], []
-            for _ in range(repeat):
-                t0 = time.perf_counter()
-                plant, ctrl = sc.build()
-                builds.append(time.perf_counter() - t0)
-                t0, c0 = time.perf_counter(), time.process_time()
-                simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s)
-                walls.append(time.perf_counter() - t0)
-                cpus.append(time.process_time() - c0)
-            wall, cpu = min(walls), min(cpus)
-            print(f"   {alg + '-adrc':<10} {'logged' if est else 'off':<9} {min(builds):9.3f} "
-                  f"{wall:8.3f} {cpu:8.3f} {duration_s / wall:16.2f}x {wall / ticks * 1e6:8.2f}")
+            wall, cpu, build = best_run(sc)
+            # the same run with the former pure-Python kernel of the speed loop (controllers/_reference)
+            former = sc.with_(speed_controller_factory=lambda cfg=sc.servo.speed_loop: ADRCController(cfg, engine="auto"))
+            wall_py = best_run(former)[0]
+            if (alg, est) == ("ifo", True):
+                target = wall_py / wall
+            print(f"   {alg + '-adrc':<10} {'logged' if est else 'off':<9} {build:9.3f} "
+                  f"{wall:8.3f} {cpu:8.3f} {duration_s / wall:16.2f}x {wall / ticks * 1e6:8.2f} "
+                  f"{wall_py:25.3f} {wall_py / wall:8.2f}x")
+    print(f"   target: IFO-ADRC, estimates logged, >= 10x the Python engine: "
+          f"{'met' if target >= 10.0 else 'NOT met'} ({target:.2f}x; the plant, current loop and engine "
+          f"are still Python)")
 
 
 def parts(repeat: int) -> None:

@@ -33,7 +33,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["jit", "jit_parallel", "entry", "python", "CACHE_DIR", "cache_dir"]
+__all__ = ["jit", "jit_nogil", "entry", "python", "CACHE_DIR", "cache_dir"]
 
 
 def _writable(d: Path) -> bool:
@@ -92,8 +92,8 @@ class _Lazy:
     globals, so kernels calling kernels compile against dispatchers. Processes that never run a
     kernel (the PMSM plant node, the recorder, the bag commands) never import numba."""
 
-    def __init__(self, fn: Callable, parallel: bool) -> None:
-        self.fn, self.parallel, self.dispatcher = fn, parallel, None
+    def __init__(self, fn: Callable, nogil: bool) -> None:
+        self.fn, self.nogil, self.dispatcher = fn, nogil, None
         self.__name__, self.__doc__, self.__wrapped__ = fn.__name__, fn.__doc__, fn
         _LAZY.append(self)
 
@@ -113,7 +113,7 @@ def _materialize_all() -> None:
         numba.config.CACHE_DIR = CACHE_DIR
     for lz in _LAZY:
         if lz.dispatcher is None:
-            lz.dispatcher = numba.njit(cache=CACHE_DIR is not None, parallel=lz.parallel)(lz.fn)
+            lz.dispatcher = numba.njit(cache=CACHE_DIR is not None, nogil=lz.nogil)(lz.fn)
     for lz in _LAZY:
         g = lz.fn.__globals__
         for name, value in list(g.items()):
@@ -123,12 +123,13 @@ def _materialize_all() -> None:
 
 def jit(fn: Callable) -> Any:
     """``numba.njit`` with the package's cache setting (numba imported and the kernel compiled on first use)."""
-    return _Lazy(fn, parallel=False)
+    return _Lazy(fn, nogil=False)
 
 
-def jit_parallel(fn: Callable) -> Any:
-    """:func:`jit` with ``parallel=True``: ``numba.prange`` loops run on all cores."""
-    return _Lazy(fn, parallel=True)
+def jit_nogil(fn: Callable) -> Any:
+    """:func:`jit` releasing the GIL while it runs, so Python threads run it on all cores at once
+    (numba's ``parallel=True`` costs ~10 s of compile on a cold cache; threads cost nothing)."""
+    return _Lazy(fn, nogil=True)
 
 
 def python(kernel: Any) -> Callable:

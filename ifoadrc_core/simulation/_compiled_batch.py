@@ -1,5 +1,5 @@
 """Compiled closed-loop batch of the Section V loop (``eq_53_`` plant, IO/FO/IFO-ADRC): all scenarios
-in one numba loop, spread over the cores.
+in one numba loop (GIL released), one share of the scenarios per core.
 
 Per scenario s and sample k (the sample convention of ``LTIPlant`` and ``ADRCController``)::
 
@@ -14,10 +14,12 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
-from numba import prange
+import os
+from concurrent.futures import ThreadPoolExecutor
 
-from .._jit import jit_parallel
+import numpy as np
+
+from .._jit import entry, jit_nogil
 from ..controllers import ADRCConfig, ADRCController
 from ..controllers._kernels import adrc_sample
 from ..plants import LTIPlant, LTIPlantParams
@@ -26,10 +28,11 @@ from ..plants._lti import lti_advance
 __all__ = ["run_lti_batch"]
 
 
-@jit_parallel
-def _lti_loop(cbufs, pbufs, b, r, d, Y, U):
-    S, N = Y.shape
-    for s in prange(S):
+@jit_nogil
+def _lti_loop(cbufs, pbufs, b, r, d, Y, U, s0, s1):
+    """Scenarios s0 <= s < s1 (one thread's share) over all N samples."""
+    N = Y.shape[1]
+    for s in range(s0, s1):
         cb = cbufs[s].copy()  # private copies: no reference counts shared between threads
         pb = pbufs[s].copy()
         ox = 1 + int(pb[0]) * (int(pb[0]) + 1)
@@ -83,5 +86,23 @@ def run_lti_batch(controllers: Sequence[ADRCConfig], plants: Sequence[LTIPlantPa
     r = np.broadcast_to(np.asarray(reference, dtype=float), (N,)).copy()
     d = np.ascontiguousarray(np.broadcast_to(np.asarray(disturbance, dtype=float), (S, N)))
     Y, U = np.zeros((S, N)), np.zeros((S, N))
-    _lti_loop(cbufs, pbufs, b, r, d, Y, U)
+    run_loop(cbufs, pbufs, b, r, d, Y, U)
     return Y, U
+
+
+_LOOP_SIG = "void(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], float64[:, ::1], " \
+            "float64[:, ::1], float64[:, ::1], int64, int64)"
+
+
+def run_loop(cbufs, pbufs, b, r, d, Y, U, threads: int | None = None) -> None:
+    """:func:`_lti_loop` over all scenarios, split into one contiguous share per core (threads)."""
+    loop = entry(_lti_loop, _LOOP_SIG)
+    S = Y.shape[0]
+    n = max(1, min(threads or os.cpu_count() or 1, S))
+    cuts = [S * i // n for i in range(n + 1)]
+    if n == 1:
+        loop(cbufs, pbufs, b, r, d, Y, U, 0, S)
+        return
+    with ThreadPoolExecutor(n) as pool:
+        for f in [pool.submit(loop, cbufs, pbufs, b, r, d, Y, U, cuts[i], cuts[i + 1]) for i in range(n)]:
+            f.result()
