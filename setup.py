@@ -23,7 +23,8 @@ from setuptools.dist import Distribution
 PACKAGE = "ifoadrc_ros"
 SYSTEM_ROS = bool(os.environ.get("ROS_DISTRO"))
 
-# Numerics (numpy, scipy; numba compiles the per-sample kernels: ifoadrc_core._jit), configuration files (PyYAML), bags without ROS (rosbags, mcap,
+# Numerics (numpy, scipy; numba compiles the per-sample kernels: ifoadrc_core._jit), configuration
+# files (PyYAML), bags without ROS (rosbags, mcap,
 # zstandard, lz4: ifoadrc_core.bags) and the studies' figures (matplotlib: ifoadrc_core.studies).
 CORE_REQUIRES = [
     "numpy>=2.0",

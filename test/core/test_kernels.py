@@ -15,11 +15,14 @@ sample k reaches a signal s at k' > k through ``C_s Acl^(k'-k-1) E``, so over an
 
     |s_a - s_b| <= sum_{k < N} |C_s Acl^k E| delta_max        (the N-sample l1 gain times the worst injection)
 
-The l1 gain is the conditioning that matters: it is ~1 for the IO loop and up to ~1e5 for the composed
-IFO realization (large, nearly cancelling entries of the ESO gains omega_o^(n+1)), which is why a
-fixed 1e-12 would be wrong. The tests compare max|a - b| / max|b| per signal with that bound over
-max|b|; the limiter is 1-Lipschitz, so saturation only shrinks the propagation (a decision differs
-only where the other run's u lies within the bound of the limit: counted, and checked to be such).
+Both factors are the conditioning of the realization: the composed matrices have entries up to
+5e4 (IRID) and 1.7e9 (Oustaloup, integral realization: B), nearly cancelling, so the per-sample
+rounding is large in absolute terms, and the loop amplifies it; a fixed 1e-12 would be wrong. The
+tests compare max|a - b| / max|b| per signal with 10x that bound over max|b| (both runs err, plus
+the linearization). Measured on these cases: 3e-15..1.5e-10 relative against bounds of
+1.4e-10..3.5e-7 (u, y, z1, f_hat). The limiter is 1-Lipschitz, so saturation only shrinks the
+propagation; a limiter decision may differ only where the other run's u lies within the bound of
+the limit (checked; none differed in these runs).
 """
 import numpy as np
 import pytest
