@@ -73,7 +73,10 @@ def cache_dir() -> str | None:
     else:
         bases = [Path(__file__).resolve().parent / "__pycache__" / "numba",
                  Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "ifoadrc" / "numba"]
-    tag = _sources_hash()
+    try:
+        tag = _sources_hash()
+    except OSError:  # sources not readable as files (a zipped install): numba cannot cache either
+        return None
     for base in bases:
         if _writable(base / tag):
             return str(base / tag)
