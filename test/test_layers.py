@@ -30,7 +30,7 @@ PACKAGES = ("ifoadrc_core", "ifoadrc_ros")
 
 #: Layer table, bottom first: a unit may import units of its own tier or of a lower one.
 TIERS: tuple[tuple[str, ...], ...] = (
-    ("validation",),                          # argument checks, ALGORITHMS
+    ("validation", "_jit"),                   # argument checks, ALGORITHMS; numba decorator and cache
     ("statespace", "metrics"),                # SS, frequency responses; step metrics
     ("fractional",),                          # s^r discretizations
     ("observers",),                           # IO/FO/IFO-ESO
@@ -60,6 +60,7 @@ EXCLUSIVE = {"matplotlib": ("studies",), **{name: ("bags",) for name in BAG_LIBR
 LAZY_ALLOWED = {**{u: frozenset() for tier in TIERS for u in tier},
                 "bags": BAG_LIBRARIES, "sweeps": SWEEP_LIBRARIES, "studies": PLOTTING | SWEEP_LIBRARIES,
                 "plants": frozenset({"yaml"}),
+                "_jit": frozenset({"numba"}),  # numba on the first kernel call only (start-up of nodes without kernels)
                 "ifoadrc_ros": ROS_PACKAGES}
 
 def _modules() -> dict[str, Path]:
