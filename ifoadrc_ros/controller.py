@@ -87,7 +87,11 @@ class ControllerNode(Node):
             if reason:
                 raise ValueError(reason)
         self._ref = reference_profile(self._values)
-        self.host = ADRCHost(self._config) if self._values["plant"] == "lti" else ServoHost(self._config)
+        host_class = ADRCHost if self._values["plant"] == "lti" else ServoHost
+        self.host = host_class(self._config)
+        # Load (or compile) the step's numba kernels now, on a scratch copy: not on the first
+        # measurement, where a lockstep plant would wait (and retransmit) and a realtime loop miss.
+        host_class(self._config).step(0.0, (0.0,) * len(self.host.in_names), 0.0)
         self._ts = 1.0 / float(self._values["rate_hz"])
         self._ts_ns = round(self._ts * _NS)
         self._div = self.host.divider
@@ -115,16 +119,17 @@ class ControllerNode(Node):
         self._send_cmd = transport.raw_publisher(self._cmd_pub)
         self._send_est = transport.raw_publisher(self._est_pub)
         self._diag_pub = self.create_publisher(transport.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
-        self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
-                                 transport.LOOP_QOS, raw=True)
         self.create_subscription(transport.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
         set_fifo_priority(self, self._values["realtime.priority"])  # the executor runs in this thread
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._accept)
         self.create_timer(1.0, self._publish_diagnostics)
+        self._report_accuracy()
+        # last: the plant sees the controller (and sends its first measurement) only once it is ready
+        self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
+                                 transport.LOOP_QOS, raw=True)
         self.get_logger().info(f"{self.host.label}: speed loop {1.0 / (self._ts * self._div):g} Hz, current loop "
                                f"{1.0 / self._ts:g} Hz; waiting for measurements")
-        self._report_accuracy()
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):

@@ -68,6 +68,7 @@ class PlantNode(Node, PlantPort):
         self._specs, v = declare_checked(self, PLANT_SPECS)
         self._values = v
         self.host = plant_host(v)
+        plant_host(v).step(None)  # load the step's kernels now (scratch copy), not at the first tick
         self.timing = PlantTiming(self.host, v, self)
         self._codec = JointStateCodec(self.host.out_names, self.host.frame)
         self._cmd_codecs: dict[tuple[str, ...], JointStateCodec] = {}

@@ -199,7 +199,10 @@ def test_record_hook_records_every_loop_message(ros_procs, tmp_path):
     import sys
 
     bag = tmp_path / "bag"
-    child = ros_procs.start("stack", stack_cmd("--duration", "0.05", "--record", str(bag)), stderr=subprocess.PIPE)
+    # a measurement unanswered for lockstep.retransmit_s (0.25 s) is sent again, and the bag then
+    # rightly holds it twice: on a loaded machine a 0.25 s stall happens, so allow 1.5 s here
+    child = ros_procs.start("stack", stack_cmd("--duration", "0.05", "--record", str(bag), "--plant-param",
+                                               "lockstep.retransmit_s:=1.5"), stderr=subprocess.PIPE)
     rc = child.popen.wait(timeout=28)
     err = child.popen.stderr.read()
     assert rc == 0, err
