@@ -72,6 +72,11 @@ class ServoHost:
         c = self.servo.step(PMSMMeasurement(t_s, *values), reference)
         return (c.i_d_A, c.i_q_A) if c.__class__ is CurrentCommand else (c.u_d_V, c.u_q_V)
 
+    @property
+    def i_q_ref_A(self) -> float:
+        """The speed loop's current reference i_q* (A)."""
+        return self.servo.i_q_ref_A
+
     def schedule(self, changes: dict[str, Any]) -> None:
         self.servo.schedule(**changes)
 
@@ -98,6 +103,7 @@ class ADRCHost:
     in_names = LTI_MEASUREMENT
     out_names = _LTI_U
     divider = 1
+    i_q_ref_A = 0.0  # no current loop
 
     def __init__(self, config) -> None:
         self.ctrl = ADRCController(config)

@@ -146,8 +146,8 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
     Returns
     -------
     int
-        The requested exit code (0 after a signal; 2 for a refused ROS argument, parameter file or
-        override, one line on stderr).
+        The requested exit code (after a signal: the largest ``exit_code`` attribute of a node, 0
+        when none has one; 2 for a refused ROS argument, parameter file or override, one line on stderr).
     """
     args = list(sys.argv if argv is None else argv)
     label = "+".join(executables) or "node"
@@ -180,7 +180,8 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
                 request_stop(stop, 0)
                 break
             ex.spin_until_future_complete(stop, timeout_sec=SPIN_SLICE_S)
-        return int(stop.result())
+        # a clean stop of a node that recorded a fault (its ``exit_code``, e.g. the watchdog's) ends with it
+        return int(stop.result()) or max((int(getattr(n, "exit_code", 0)) for n in nodes), default=0)
     finally:
         for node in nodes:
             close = getattr(node, "close", None)

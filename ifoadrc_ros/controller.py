@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from . import topics, transport
@@ -51,8 +52,9 @@ from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from ._hosts import PMSM_MEASUREMENT, ADRCHost, ServoHost
 from ._operator_check import operator_check
+from ._watchdog import FAULT_EXIT_CODE, Watchdog
 from .controller_params import (CONTROLLER_SPECS, check_speed, controller_config, reference_profile, servo_changes,
-                                speed_loop, stability_reason)
+                                speed_loop, stability_reason, watchdog_limits)
 
 __all__ = ["ControllerNode", "main", "MEASUREMENT_NAMES"]
 
@@ -110,6 +112,11 @@ class ControllerNode(Node):
         self._guard = InputGuard("measurement", int(self._values["measurement.max_bad_samples"]))
         self._last_good: tuple[float, ...] | None = None
         self._held: tuple[int, bytes] = (-1, b"")  # stamp and answer of the last held (bad) sample
+        self._watchdog = Watchdog(watchdog_limits(self._values, self._config), self._ts, self._values["plant"] == "pmsm")
+        self._safe_cmd = (0.0,) * len(self.host.out_names)
+        self._clear_timer = None
+        #: exit code at a clean stop (``_runtime.run_nodes``): FAULT_EXIT_CODE once the watchdog tripped
+        self.exit_code = 0
         self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
         self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
         self._send_cmd = transport.raw_publisher(self._cmd_pub)
@@ -159,13 +166,42 @@ class ControllerNode(Node):
         if changes:
             self.host.schedule(changes)
         controller_changed = speed_loop(cfg) != speed_loop(self._config)
+        clear = bool(cand["fault.clear"])
+        cand = dict(cand, **{"fault.clear": False})
         self._config, self._values, self._ref = cfg, cand, extra["ref"]
+        self._watchdog.configure(watchdog_limits(cand, cfg))
+        if clear:
+            self._clear_fault()
         if controller_changed:
             self._report_accuracy()
         self.host.label = getattr(cfg, "label", self.host.label)
         self._est_every = int(cand["estimates_every"])
         self._param_seq += 1
         self._applied.append(", ".join(f"{n}={cand[n]!r}" for n in extra["names"]))
+
+    def _clear_fault(self) -> None:
+        """``fault.clear`` was set true: clear the watchdog's fault, reset the controller, and set
+        the parameter back to false (from a timer: not inside the set-parameters callback)."""
+        cause = self._watchdog.clear()
+        if cause:
+            self.host.reset()
+            self.get_logger().info(f"watchdog fault cleared ({cause}): controller state reset, control resumes")
+        else:
+            self.get_logger().info("fault.clear: no watchdog fault is active")
+        if self._clear_timer is None:
+            self._clear_timer = self.create_timer(0.0, self._reset_clear_flag)
+
+    def _reset_clear_flag(self) -> None:
+        self.destroy_timer(self._clear_timer)
+        self._clear_timer = None
+        self.set_parameters([Parameter("fault.clear", value=False)])
+
+    def _on_fault(self, cause: str) -> None:
+        """The watchdog tripped: one ERROR line, the ERROR status now, the exit code for later."""
+        self.exit_code = FAULT_EXIT_CODE
+        self.get_logger().error(f"watchdog fault: {cause}; commanding the safe output (zero) until cleared with "
+                                f"'ros2 param set {self.get_fully_qualified_name()} fault.clear true'")
+        self._publish_diagnostics()
 
     def _report_accuracy(self) -> None:
         """The operator-accuracy check of the configuration (``_operator_check``): one WARN when an
@@ -231,8 +267,8 @@ class ControllerNode(Node):
             return
         if stamp <= self._last_stamp:
             return
-        if verdict.safe:
-            reply = self._ccodec.encode(sec, nsec, (0.0,) * len(self.host.out_names))
+        if verdict.safe or self._watchdog.fault:
+            reply = self._ccodec.encode(sec, nsec, self._safe_cmd)
         else:
             t = round(stamp / self._ts_ns) * self._ts
             ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
@@ -264,8 +300,17 @@ class ControllerNode(Node):
             elif self._period_diffs is not None and self._last_stamp >= 0 and self._period_mismatch(stamp):
                 return
             ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
-            speed_sample = self.host.tick % self._div == 0
-            reply = self._ccodec.encode(sec, nsec, self.host.step(t, vals, ref))
+            watchdog = self._watchdog
+            if watchdog.fault:  # latched: the safe output, the controller state frozen
+                speed_sample, cmd = False, self._safe_cmd
+            else:
+                speed_sample = self.host.tick % self._div == 0
+                cmd = self.host.step(t, vals, ref)
+                cause = watchdog.check(vals, ref, self.host.i_q_ref_A, cmd)
+                if cause:
+                    self._on_fault(cause)
+                    speed_sample, cmd = False, self._safe_cmd
+            reply = self._ccodec.encode(sec, nsec, cmd)
             self._send_cmd(reply)
         except Exception as exc:  # a failing step stops the node (the plant times out safely)
             self.get_logger().error(f"controller step failed: {exc}")
@@ -347,12 +392,15 @@ class ControllerNode(Node):
             return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else 0.0
 
         bad, bad_warn = self._guard.status()
+        fault = self._watchdog.fault
         msg = diagnostics_message(self, "servo", {
             "steps": self._steps, "tick": self.host.tick, "param_seq": self._param_seq,
             "compute_us_median": f"{pct(comp, 0.5):.1f}", "compute_us_p99": f"{pct(comp, 0.99):.1f}",
-            "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}", **bad},
+            "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}", **bad,
+            "fault": fault or "none", "faults": self._watchdog.trips},
             warn="; ".join(w for w in (self._period_warn, bad_warn) if w), message=self.host.label,
-            error=bad_warn if self._guard.safe else "")
+            error="; ".join(e for e in (f"watchdog fault: {fault}" if fault else "",
+                                        bad_warn if self._guard.safe else "") if e))
         msg.status.extend(self._accuracy_diagnostics().status)
         self._diag_pub.publish(msg)
 

@@ -13,7 +13,11 @@ import math
 from dataclasses import fields, replace
 from typing import Any, Mapping
 
-from ifoadrc_core.analysis import discrete_loop_stability, plant_ss_zoh
+import numpy as np
+
+from ifoadrc_core.analysis import plant_ss_zoh
+from ifoadrc_core.fractional import DEFAULT_MEMORY as DEFAULT_GL_MEMORY
+from ifoadrc_core.statespace import discrete_stability, feedback_compose
 from ifoadrc_core.controllers import ADRCController, CurrentLoopConfig, ServoConfig
 from ifoadrc_core.plants import MOTOR_60ST_M00630C, PMSMParams, SpeedLoopScaling, speed_loop_plant
 from ifoadrc_core.observers import ESO_OUSTALOUP_BAND_RAD_S
@@ -22,11 +26,13 @@ from ifoadrc_core.presets import (ACCURATE_OBSERVER, PAPER_SCALING, PAPER_SECTIO
 from ifoadrc_core.simulation import Piecewise
 from ifoadrc_core.validation import ALGORITHMS, check_rated_speed
 
+from ._watchdog import WatchdogLimits
 from .parameters import Spec
 
 __all__ = ["CONTROLLER_SPECS", "snapshot_values", "PRESETS", "PRESET_PARAMETERS", "FROM_PRESET", "observer_options",
            "servo_config", "controller_config", "nominal_motor", "stability_reason", "servo_changes", "ALGORITHMS",
-           "reference_profile", "check_speed", "speed_loop", "lti_adrc_config", "nominal_plant"]
+           "reference_profile", "check_speed", "speed_loop", "lti_adrc_config", "nominal_plant", "GL_MEMORY_MAX",
+           "CHECK_STATES_MAX", "stability_realization", "watchdog_limits"]
 
 _M = MOTOR_60ST_M00630C
 _S = PAPER_SCALING
@@ -42,6 +48,15 @@ _MOTOR_FIELDS = (  # nominal model of the controller (read-only: the current loo
     ("rated_speed_rpm", "rated speed (|speed_ref| limit)", "r/min", 1.0, 1e6),
     ("current_limit_A", "current limit |i_dq*|", "A", 1e-6, 1e5),
 )
+
+#: Largest ``fo_gl_memory`` the node admits. The stability check builds the closed loop's dense
+#: realization (each Grünwald–Letnikov operator a shift register of M - 1 states, five operators
+#: for the IFO-ESO) and computes all its eigenvalues, O(states^3): memory 1000 took 75-107 s, 64
+#: keeps the check's realization under :data:`CHECK_STATES_MAX` states.
+GL_MEMORY_MAX = 64
+#: Bound on the number of states of the closed-loop realization the stability check builds (the
+#: largest admissible configuration: IFO-ESO, ``fo_method gl`` at :data:`GL_MEMORY_MAX`).
+CHECK_STATES_MAX = 400
 
 #: Value of a string parameter of :data:`PRESET_PARAMETERS` that takes the preset's value.
 FROM_PRESET = "preset"
@@ -92,6 +107,8 @@ def observer_options(v: Mapping[str, Any]) -> dict[str, Any]:
         opts: tuple = (("band", (lo, hi)),)
     elif method == "irid" and int(v["fo_irid_window"]):
         opts = (("window", int(v["fo_irid_window"])),)
+    elif method == "gl":
+        opts = (("memory", int(v["fo_gl_memory"])),)
     else:
         opts = ()
     return {"method": method, "order": int(got["fo_order"]), "realization": got["fo_realization"],
@@ -142,6 +159,9 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("fo_band_high_rad_s", 0.0, "upper edge w_h of the Oustaloup band (fo_method oustaloup; 0: the preset's)",
          "rad/s", 0.0, 1e9),
     Spec("fo_irid_window", 0, "IRID window in samples (fo_method irid; 0: Chen's 200)", "", 0, 100000),
+    Spec("fo_gl_memory", GL_MEMORY_MAX, "Grünwald–Letnikov memory M in samples (fo_method gl); at most "
+         f"{GL_MEMORY_MAX} so that the exact stability check of a set stays well under a second", "", 10,
+         GL_MEMORY_MAX),
     Spec("current_loop.bandwidth_rad_s", 5000.0, "current-loop bandwidth alpha (k_p = alpha L, k_i = alpha R)",
          "rad/s", 1.0, 1e7),
     Spec("current_loop.kp_d", 0.0, "explicit d-axis proportional gain (0 = from the bandwidth)", "V/A", 0.0, 1e6),
@@ -172,6 +192,14 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("measurement.max_bad_samples", 16, "consecutive bad measurements (unreadable, other names or lengths, "
          "not finite) after which the safe output (zero command) replaces the control until a good one arrives; "
          "a single bad one is dropped and answered with the last good sample", "", 1, 1000000),
+    Spec("watchdog.speed_factor", 2.0, "fault when |speed| exceeds this multiple of max(motor.rated_speed_rpm, "
+         "|reference|) (plant=pmsm)", "", 1.0, 1e6),
+    Spec("watchdog.current_factor", 2.0, "fault when the measured |i_dq| exceeds this multiple of the current limit "
+         "(plant=pmsm)", "", 1.0, 1e6),
+    Spec("watchdog.saturation_time_s", 0.5, "fault when |i_q*| stays at the current limit longer than this "
+         "(0: not checked; a 3000 r/min step of IFO-ADRC is at the limit for about 0.06 s)", "s", 0.0, 1e6),
+    Spec("fault.clear", False, "set true to clear a watchdog fault: the controller's state is reset and control "
+         "resumes (the node sets it back to false)"),
     Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
 )
 
@@ -193,6 +221,8 @@ def snapshot_values(snapshot: Mapping[str, Any]) -> dict[str, Any]:
     dict of str to Any
     """
     v = {s.name: s.default for s in CONTROLLER_SPECS} | dict(snapshot)
+    if "fo_gl_memory" not in snapshot:  # older controllers ran gl with discretize's default memory
+        v["fo_gl_memory"] = DEFAULT_GL_MEMORY
     if "preset" not in snapshot:
         ts = int(v["speed_loop_divider"]) / float(v["rate_hz"]) if v["plant"] == "pmsm" else 1.0 / float(v["rate_hz"])
         v.update(preset="paper", fo_realization="faithful", fo_band_low_rad_s=0.01,
@@ -323,11 +353,33 @@ def nominal_plant(v: Mapping[str, Any], cfg) -> tuple[float, tuple[float, float]
     return float(v["lti.b"]), (a0, a1), cfg, f"{cfg.kind}-adrc K={float(v['gain_scale']):g}", "LTI plant"
 
 
+def stability_realization(v: Mapping[str, Any], cfg) -> np.ndarray:
+    """State matrix of the closed loop the stability check examines.
+
+    The implemented speed-loop controller's linear realization closed around the ZOH of the
+    nominal plant (`eq_45` for the PMSM speed loop); at most :data:`CHECK_STATES_MAX` states for
+    every admissible parameter set (``fo_gl_memory`` <= :data:`GL_MEMORY_MAX`).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values (the nominal plant).
+    cfg : ServoConfig or ADRCConfig
+        The configuration of :func:`controller_config`.
+
+    Returns
+    -------
+    ndarray, shape (k, k)
+    """
+    b, (a0, a1), adrc, _, _ = nominal_plant(v, cfg)
+    return feedback_compose(ADRCController(adrc).linear_realization(), plant_ss_zoh(b, (a0, a1), adrc.ts_s))[0]
+
+
 def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
     """The exact discrete-time stability check of a configuration.
 
-    The eigenvalues of the implemented speed-loop controller's linear realization closed around
-    the ZOH of the nominal plant (`eq_45` for the PMSM speed loop).
+    The eigenvalues of :func:`stability_realization` (a ``ValueError`` when it would exceed
+    :data:`CHECK_STATES_MAX` states: the check never runs unbounded).
 
     Parameters
     ----------
@@ -341,15 +393,39 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
     str or None
         Why the loop is unstable (spectral radius >= 1); None when it is stable.
     """
-
     b, (a0, a1), adrc, label, what = nominal_plant(v, cfg)
+    A = stability_realization(v, cfg)
+    if A.shape[0] > CHECK_STATES_MAX:
+        raise ValueError(f"the stability check's realization has {A.shape[0]} states, more than the "
+                         f"{CHECK_STATES_MAX} it admits")
     ts = adrc.ts_s
-    res = discrete_loop_stability(ADRCController(adrc).linear_realization(), plant_ss_zoh(b, (a0, a1), ts))
+    res = discrete_stability(A)
     if res.stable:
         return None
     return (f"rule 'discrete-time closed-loop stability': {label} with the nominal {what} "
             f"G(s) = {b:.6g}/(s^2 + {a1:.6g} s + {a0:.6g}) (ZOH, ts = {ts:g} s) is unstable: spectral radius "
             f"{res.spectral_radius:.6f} >= 1")
+
+
+def watchdog_limits(v: Mapping[str, Any], cfg) -> WatchdogLimits:
+    """The watchdog limits the parameter values set (``_watchdog``).
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Controller parameter values.
+    cfg : ServoConfig or ADRCConfig
+        The configuration of :func:`controller_config` (its current limit; none for plant=lti).
+
+    Returns
+    -------
+    WatchdogLimits
+    """
+    ilim = cfg.current_loop.current_limit_A if isinstance(cfg, ServoConfig) else math.inf
+    return WatchdogLimits(speed_factor=float(v["watchdog.speed_factor"]),
+                          rated_speed_rpm=float(v["motor.rated_speed_rpm"]), current_limit_A=ilim,
+                          current_factor=float(v["watchdog.current_factor"]),
+                          saturation_time_s=float(v["watchdog.saturation_time_s"]))
 
 
 def servo_changes(old, new) -> dict[str, Any]:

@@ -85,6 +85,25 @@ class Spec:
             parts.append("(read-only: restart to change)")
         return " ".join(parts)
 
+    def extremes(self) -> tuple[Any, ...]:
+        """The admissible values at the edges of the parameter's set: both ends of a numeric range
+        (an unbounded side: the default), every choice, both booleans; the default for a list.
+
+        Returns
+        -------
+        tuple
+            Candidate values of :attr:`kind`'s type (the costliest value of a parameter is one of them).
+        """
+        kind = self.kind
+        if kind == "bool":
+            return (False, True)
+        if self.choices:
+            return tuple(self.choices)
+        if kind in ("int", "float"):
+            cast = int if kind == "int" else float
+            return tuple(dict.fromkeys(cast(self.default if b is None else b) for b in (self.lo, self.hi)))
+        return (self.default,)
+
 
 def _num(v: float | None) -> str:
     return "-inf" if v is None else f"{v:g}"
