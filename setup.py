@@ -40,8 +40,10 @@ CORE_REQUIRES = [
     "zstandard>=0.22",
     "lz4>=4.0",
 ]
-# The `ros` extra: ROS 2 Kilted wheels from PyPI, for a machine without a ROS install.
+# The `ros` extra: ROS 2 Kilted wheels from PyPI, for a machine without a ROS install, and
+# threadpoolctl (the controller's stability check runs its eigenvalues on one BLAS thread).
 ROS_WHEELS = [
+    "threadpoolctl>=3",
     "ros-rclpy",
     "ros-std-msgs",
     "ros-sensor-msgs",

@@ -14,6 +14,8 @@ import functools
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from threadpoolctl import threadpool_limits
+
 from ifoadrc_core.analysis import (CROSSOVER_TOLERANCE_DB, CROSSOVER_TOLERANCE_DEG, LoopOperatorAccuracy,
                                    loop_operator_accuracy)
 from ifoadrc_core.controllers import ADRCConfig
@@ -70,7 +72,8 @@ class OperatorCheck:
 @functools.lru_cache(maxsize=64)
 def _check(adrc: ADRCConfig, b: float, a: tuple[float, float], label: str) -> OperatorCheck:
     try:
-        res = loop_operator_accuracy(adrc, b, a)
+        with threadpool_limits(limits=1, user_api="blas"):  # small solves: threaded BLAS only contends
+            res = loop_operator_accuracy(adrc, b, a)
     except ValueError as exc:
         return OperatorCheck(label, None, f"operator accuracy of {label} not evaluated: {exc}")
     bad = res.flagged()

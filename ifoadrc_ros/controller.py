@@ -22,7 +22,13 @@ discrete-time stability check); an accepted set is handed to ``SpeedServo.schedu
 effect at the start of the next step (the log line names that tick). On start and after every
 accepted set that changes the controller, the fractional operators of the ESO are checked at the
 nominal loop's crossover (``_operator_check``): an error above 1 dB / 5 deg is accepted but logged
-as one WARN and shown on ``/diagnostics``.
+as one WARN and shown on ``/diagnostics``. Both checks are bounded by construction (the stability
+check's realization has at most ``controller_params.CHECK_STATES_MAX`` states).
+
+Every answered measurement passes the watchdog (``_watchdog``): a non-finite command, a speed or
+current outside its envelope, or i_q* at its limit for longer than ``watchdog.saturation_time_s``
+latches a fault: zero command, one ERROR line naming the cause, ``servo`` status ERROR, exit code
+``FAULT_EXIT_CODE`` at the end of the run; ``fault.clear true`` clears it and resets the controller.
 """
 from __future__ import annotations
 

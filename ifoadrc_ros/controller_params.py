@@ -14,6 +14,7 @@ from dataclasses import fields, replace
 from typing import Any, Mapping
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ifoadrc_core.analysis import plant_ss_zoh
 from ifoadrc_core.fractional import DEFAULT_MEMORY as DEFAULT_GL_MEMORY
@@ -197,7 +198,7 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("watchdog.current_factor", 2.0, "fault when the measured |i_dq| exceeds this multiple of the current limit "
          "(plant=pmsm)", "", 1.0, 1e6),
     Spec("watchdog.saturation_time_s", 0.5, "fault when |i_q*| stays at the current limit longer than this "
-         "(0: not checked; a 3000 r/min step of IFO-ADRC is at the limit for about 0.06 s)", "s", 0.0, 1e6),
+         "(0: not checked; a step from rest to 3000 r/min holds it there for at most 0.04 s: tools/saturation_time.py)", "s", 0.0, 1e6),
     Spec("fault.clear", False, "set true to clear a watchdog fault: the controller's state is reset and control "
          "resumes (the node sets it back to false)"),
     Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
@@ -379,7 +380,9 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
     """The exact discrete-time stability check of a configuration.
 
     The eigenvalues of :func:`stability_realization` (a ``ValueError`` when it would exceed
-    :data:`CHECK_STATES_MAX` states: the check never runs unbounded).
+    :data:`CHECK_STATES_MAX` states: the check never runs unbounded), computed with one BLAS
+    thread (multi-threaded LAPACK on this small matrix contends with the node's executor and
+    other processes: 0.5-6 s instead of 0.1 s measured for the largest admissible realization).
 
     Parameters
     ----------
@@ -399,7 +402,8 @@ def stability_reason(v: Mapping[str, Any], cfg) -> str | None:
         raise ValueError(f"the stability check's realization has {A.shape[0]} states, more than the "
                          f"{CHECK_STATES_MAX} it admits")
     ts = adrc.ts_s
-    res = discrete_stability(A)
+    with threadpool_limits(limits=1, user_api="blas"):  # threaded BLAS on a loaded machine: 5-50x slower
+        res = discrete_stability(A)
     if res.stable:
         return None
     return (f"rule 'discrete-time closed-loop stability': {label} with the nominal {what} "

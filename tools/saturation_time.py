@@ -3,7 +3,7 @@
 watchdog's ``watchdog.saturation_time_s`` default is chosen above.
 
     .venv/bin/python tools/saturation_time.py                  # IO/FO/IFO-ADRC, K = 0.6/1/1.4, 1000 and 3000 r/min
-    .venv/bin/python tools/saturation_time.py --step-rpm 3000 --algorithm ifo
+    .venv/bin/python tools/saturation_time.py --step-rpm 3000 --algorithm ifo --preset paper
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from ifoadrc_core.presets import section6_scenario  # noqa: E402
+from ifoadrc_core.presets import PAPER_SECTION6_OBSERVER, section6_scenario  # noqa: E402
 from ifoadrc_core.simulation import run_scenario  # noqa: E402
 from ifoadrc_ros._watchdog import AT_LIMIT_RTOL  # noqa: E402
 
@@ -36,12 +36,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gain-scale", nargs="+", type=float, default=[0.6, 1.0, 1.4])
     p.add_argument("--step-rpm", nargs="+", type=float, default=[1000.0, 3000.0])
     p.add_argument("--duration", type=float, default=0.4, help="simulated time per run (s)")
+    p.add_argument("--preset", choices=("accurate", "paper"), default="accurate",
+                   help="observer discretization (the controller node's preset parameter)")
     args = p.parse_args(argv)
     print(f"{'algorithm':9s} {'K':>5s} {'step r/min':>10s} {'at limit (ms)':>13s}")
     for alg in args.algorithm:
         for k in args.gain_scale:
             for step in args.step_rpm:
-                sc = section6_scenario(alg, k, step_rpm=step, duration_s=args.duration)
+                obs = PAPER_SECTION6_OBSERVER if args.preset == "paper" and alg != "io" else {}
+                sc = section6_scenario(alg, k, step_rpm=step, duration_s=args.duration, **obs)
                 tr = run_scenario(sc)
                 lim = sc.servo.current_loop.current_limit_A
                 ts = 1.0 / sc.servo.current_loop_rate_hz

@@ -143,3 +143,21 @@ def test_current_at_its_limit_too_long_trips(rclpy_ready):
         assert _command(replies[-1]) == (0.0, 0.0)
     finally:
         node.destroy_node()
+
+
+def test_stack_exit_code_reflects_a_fault(ros_procs):
+    """The issue's case on the lockstep stack: a plant load of 10,000 N m (inside the plant's
+    declared range) runs the motor away; the controller's watchdog trips (speed envelope), the
+    stack ends with the controller's FAULT_EXIT_CODE and one log line naming the cause."""
+    import subprocess
+
+    from ros_helpers import stack_cmd
+
+    from ifoadrc_ros._watchdog import FAULT_EXIT_CODE
+
+    child = ros_procs.start("stack", stack_cmd("--duration", "0.3", "--no-record",
+                                               "--plant-param", "load_torque_N_m:=10000"), stderr=subprocess.PIPE)
+    _, err = child.popen.communicate(timeout=60)
+    assert child.popen.returncode == FAULT_EXIT_CODE, err
+    assert err.count("watchdog fault: speed") == 1 and "outside the envelope" in err, err
+    assert "Traceback" not in err
