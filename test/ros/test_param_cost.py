@@ -45,3 +45,32 @@ def test_every_extreme_value_keeps_the_check_within_its_size(base):
             assert n <= CHECK_STATES_MAX, (spec.name, value, n)
             checked.add(key)
     assert len(checked) > 20
+
+
+def test_costly_sets_during_a_lockstep_run_cause_no_timeout(ros_procs):
+    """The issue's stall: live sets of the costliest observer (``fo_method gl`` at its largest
+    memory, both FO and IFO, the extreme gains) while a lockstep stack runs: every set is answered
+    and the plant reports zero lockstep timeouts (2 s each; before the cap one ``gl`` set took
+    75-107 s)."""
+    import re
+    import subprocess
+
+    pytest.importorskip("rclpy")
+    from ros_helpers import stack_cmd
+
+    from ifoadrc_ros.param import ParamClient
+
+    child = ros_procs.start("stack", stack_cmd("--duration", "1.5", "--no-record"), stderr=subprocess.PIPE)
+    sets = [{"fo_method": "gl"}, {"algorithm": "fo"}, {"gain_scale": 1.4}, {"algorithm": "ifo"},
+            {"omega_o": 1.0}, {"omega_o": 700.0}, {"gamma": 0.99}, {"fo_gl_memory": 10}, {"fo_method": "preset"}]
+    answered = []
+    with ParamClient(timeout_s=20.0) as pc:
+        for values in sets:
+            if child.popen.poll() is not None:
+                break
+            answered.append(pc.set("/controller", values)[0])
+    _, err = child.popen.communicate(timeout=60)
+    assert child.popen.returncode == 0, err
+    assert len(answered) >= 4 and all(answered), (answered, err)
+    m = re.search(r"finished: \d+ steps.*timeouts (\d+)", err)
+    assert m and m.group(1) == "0", err
