@@ -44,7 +44,7 @@ from .cdr import JointStateCodec, encode_clock, parse_joint_state
 from .input_guard import InputGuard, bad_values
 from .parameters import candidate
 from .plant_params import CORE_NAMES, PLANT_SPECS, plant_host, plant_models
-from .timing import PlantPort, PlantTiming, run_periodic
+from .timing import EXIT_TIMEOUT, PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
 
@@ -98,6 +98,11 @@ class PlantNode(Node, PlantPort):
         if self.timing.realtime and v["realtime.clock"] == "timer":
             self.create_timer(self.timing.ts_s, self._locked_tick, clock=steady)
         self.get_logger().info(f"{self.host.label}, {v['timing']} at {1.0 / self.timing.ts_s:g} Hz")
+
+    @property
+    def exit_code(self) -> int:
+        """Exit code at a stop by signal (``_runtime.run_nodes``): EXIT_TIMEOUT after a lockstep timeout."""
+        return EXIT_TIMEOUT if self.counts["timeouts"] and not self.timing.realtime else 0
 
     @property
     def counts(self) -> dict[str, int]:

@@ -62,7 +62,8 @@ PLANT_SPECS: tuple[Spec, ...] = (
          "s", 0.001, 3600.0),
     Spec("lockstep.safe_command", "inverter_off", "command applied after a timeout",
          choices=SAFE_COMMANDS),
-    Spec("lockstep.on_timeout", "continue", "after a timeout: continue, or stop the node (exit code 3)",
+    Spec("lockstep.on_timeout", "continue", "after a timeout: continue (the node still exits with code 3 at the end), or stop the "
+         "node at once (exit code 3)",
          choices=("continue", "stop")),
 )
 

@@ -19,7 +19,8 @@ motor) is one line on stderr and exit code 2; an unknown name in a wildcard (``/
 warning.
 
 Exit code: 0 when every node ended cleanly (after the plant finished or a forwarded signal),
-otherwise the first non-zero exit code of a node (3: lockstep timeout with on_timeout=stop).
+otherwise the first non-zero exit code of a node (3: a lockstep timeout, with on_timeout=stop at
+once, with continue at the end of the run; 4: a controller watchdog fault, ``_watchdog``).
 """
 from __future__ import annotations
 

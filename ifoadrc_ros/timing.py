@@ -12,7 +12,8 @@ Timing modes (parameter ``timing``):
   ``m = plant.measure(); c = controller(m, r(t_k)); plant.step(c)``. An unanswered measurement
   is sent again every ``lockstep.retransmit_s``; after ``lockstep.timeout_s`` of wall time the
   plant applies ``lockstep.safe_command`` for one period and continues or stops
-  (``lockstep.on_timeout``; exit code :data:`EXIT_TIMEOUT`).
+  (``lockstep.on_timeout``; exit code :data:`EXIT_TIMEOUT`, also at the end of a run that
+  continued after a timeout).
 * ``realtime``: :func:`run_periodic` (or an executor timer) calls :meth:`PlantTiming.realtime_tick`
   every period; each period applies the newest command, or the previous one when the answer is
   late (counted in ``late_commands``); achieved rate and period jitter are measured
@@ -214,9 +215,11 @@ class PlantTiming:
             self.publish_measurement()
 
     def _finish(self) -> None:
+        """``duration_s`` reached: exit 0, or :data:`EXIT_TIMEOUT` when a lockstep run timed out
+        at least once (``on_timeout=continue``), so that ``ifoadrc stack`` reports it."""
         self.finished = True
         self.port.log("info", self.report("finished"))
-        self.port.stop(0)
+        self.port.stop(EXIT_TIMEOUT if self.counts["timeouts"] and not self.realtime else 0)
 
     def report(self, how: str) -> str:
         """The run's final line: steps, simulated and wall time, timeouts, retransmissions and, in

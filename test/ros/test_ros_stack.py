@@ -93,7 +93,7 @@ def test_lockstep_timeout_applies_safe_command_and_continues(ros_procs):
                                 stderr=subprocess.PIPE)
         assert col.spin_until(lambda: plant.popen.poll() is not None, 20.0), "plant did not finish"
         err = plant.popen.stderr.read()
-        assert plant.popen.returncode == 0
+        assert plant.popen.returncode == 3  # it ran to the end; the exit code reports the timeout
         assert "safe command 'inverter_off'" in err and "no command for t = 0.00031" in err
         assert fake.arrivals[6] - fake.arrivals[5] >= 0.4  # waited the timeout, then went on
         rows = {}
