@@ -28,9 +28,11 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 from scipy.optimize import brentq
 
+from .._jit import jit
 from ..plants import PMSMParams
 
-__all__ = ["CurrentLoopConfig", "CurrentController", "current_loop_response", "current_loop_bandwidth"]
+__all__ = ["CurrentLoopConfig", "CurrentController", "current_loop_response", "current_loop_bandwidth", "dq_pi",
+           "dq_pi_kernel"]
 
 
 def _pos(name: str, value: object, what: str) -> None:
@@ -172,35 +174,61 @@ class CurrentController:
         (u_d, u_q) : tuple of float
             The limited dq voltage (V).
         """
-        imax = self._imax
-        if i_d_ref or i_q_ref > imax or i_q_ref < -imax:
-            i_d_ref = imax if i_d_ref > imax else (-imax if i_d_ref < -imax else i_d_ref)
-            iq_max = math.sqrt(imax * imax - i_d_ref * i_d_ref)
-            i_q_ref = iq_max if i_q_ref > iq_max else (-iq_max if i_q_ref < -iq_max else i_q_ref)
-        kpd, kid, kpq, kiq, lq, ld, psi, umax2 = self._c
-        ed = i_d_ref - i_d
-        eq = i_q_ref - i_q
-        ud = kpd * ed + self._xd - omega_e * lq * i_q
-        uq = kpq * eq + self._xq + omega_e * (ld * i_d + psi)
-        if ud * ud + uq * uq <= umax2:  # inside the voltage circle: plain PI update
-            self._xd += kid * ed
-            self._xq += kiq * eq
-            self.saturated = False
-            self.u_d_V = ud
-            self.u_q_V = uq
-            return ud, uq
-        umax = self._umax
-        udl = umax if ud > umax else (-umax if ud < -umax else ud)
-        uq_max = math.sqrt(max(umax * umax - udl * udl, 0.0))
-        uql = uq_max if uq > uq_max else (-uq_max if uq < -uq_max else uq)
-        if udl == ud or ed * (ud - udl) < 0.0:
-            self._xd += kid * ed
-        if uql == uq or eq * (uq - uql) < 0.0:
-            self._xq += kiq * eq
-        self.saturated = True
-        self.u_d_V = udl
-        self.u_q_V = uql
-        return udl, uql
+        ud, uq, self._xd, self._xq, self.saturated = dq_pi(self._c, self._imax, self._umax, self._xd, self._xq,
+                                                            i_d_ref, i_q_ref, i_d, i_q, omega_e)
+        self.u_d_V = ud
+        self.u_q_V = uq
+        return ud, uq
+
+
+def dq_pi(c: tuple[float, ...], imax: float, umax: float, xd: float, xq: float, i_d_ref: float, i_q_ref: float,
+          i_d: float, i_q: float, omega_e: float) -> tuple[float, float, float, float, bool]:
+    """One period of the dq PI (module docstring): current limit, PI with decoupling, voltage
+    limit with d-axis priority, conditional integration.
+
+    A plain function: :class:`CurrentController` calls it in the interpreter, ``dq_pi_kernel`` is
+    the same source compiled for the compiled closed loop (same operations, same bits).
+
+    Parameters
+    ----------
+    c : tuple of float
+        (k_pd, k_id ts, k_pq, k_iq ts, L_q, L_d, ψ_f, U_max²) (feed-forward terms 0 without decoupling).
+    imax, umax : float
+        Current limit (A) and voltage limit (V).
+    xd, xq : float
+        Integrator states (V).
+    i_d_ref, i_q_ref, i_d, i_q, omega_e : float
+        References and measured currents (A), electrical speed (rad/s).
+
+    Returns
+    -------
+    tuple
+        (u_d, u_q, x_d, x_q, saturated): the limited voltage (V), the new integrators and
+        whether the voltage limit acted.
+    """
+    if i_d_ref or i_q_ref > imax or i_q_ref < -imax:
+        i_d_ref = imax if i_d_ref > imax else (-imax if i_d_ref < -imax else i_d_ref)
+        iq_max = math.sqrt(imax * imax - i_d_ref * i_d_ref)
+        i_q_ref = iq_max if i_q_ref > iq_max else (-iq_max if i_q_ref < -iq_max else i_q_ref)
+    kpd, kid, kpq, kiq, lq, ld, psi, umax2 = c
+    ed = i_d_ref - i_d
+    eq = i_q_ref - i_q
+    ud = kpd * ed + xd - omega_e * lq * i_q
+    uq = kpq * eq + xq + omega_e * (ld * i_d + psi)
+    if ud * ud + uq * uq <= umax2:  # inside the voltage circle: plain PI update
+        return ud, uq, xd + kid * ed, xq + kiq * eq, False
+    udl = umax if ud > umax else (-umax if ud < -umax else ud)
+    uq_max = math.sqrt(max(umax * umax - udl * udl, 0.0))
+    uql = uq_max if uq > uq_max else (-uq_max if uq < -uq_max else uq)
+    if udl == ud or ed * (ud - udl) < 0.0:
+        xd += kid * ed
+    if uql == uq or eq * (uq - uql) < 0.0:
+        xq += kiq * eq
+    return udl, uql, xd, xq, True
+
+
+#: :func:`dq_pi` compiled (numba) for the compiled closed loop
+dq_pi_kernel = jit(dq_pi)
 
 
 def current_loop_response(

@@ -44,7 +44,7 @@ from typing import Callable, Union
 
 from ..validation import check_positive
 from ._motors import MOTOR_60ST_M00630C
-from ._pmsm_integration import etd2_advance, etd_tables, rk4_advance
+from ._pmsm_integration import etd2_advance, etd_tables, limit_voltage, rk4_advance, sense
 from ._pmsm_types import RPM_PER_RAD_S, CurrentCommand, PMSMMeasurement, PMSMParams, SensorParams, VoltageCommand
 
 __all__ = [
@@ -356,13 +356,7 @@ class PMSM:
         if self._fast and command.__class__ is VoltageCommand:
             # the common case: ETD2RK, one substep, free rotor without Coulomb friction (the
             # arithmetic of _integrate + _update_sensors with fewer branches)
-            ud = command.u_d_V  # type: ignore[union-attr]
-            uq = command.u_q_V  # type: ignore[union-attr]
-            m2 = ud * ud + uq * uq
-            if m2 > self._ulim2:
-                g = self._ulim / math.sqrt(m2)
-                ud *= g
-                uq *= g
+            ud, uq = limit_voltage(command.u_d_V, command.u_q_V, self._ulim, self._ulim2)  # type: ignore[union-attr]
             self._ud = ud
             self._uq = uq
             inv_ld, inv_lq, inv_j = self._fast_tab
@@ -373,13 +367,9 @@ class PMSM:
                                            ud * inv_ld, uq * inv_lq, tl, 1.0, 1)
             self._id, self._iq, self._w, self._th = i_d, i_q, w, th
             self._k = k + 1
-            if self._counts:
-                rpc = self._rad_per_count
-                th = math.floor(th / rpc) * rpc
-            raw = (th - self._thq_prev) * self._raw_gain
-            self._thq_prev = th
-            self._speed_raw = raw
-            self._speed_f = self._filt_a * self._speed_f + self._filt_b * raw
+            self._thq_prev, self._speed_raw, self._speed_f = sense(th, self._thq_prev, self._rad_per_count,
+                                                                   self._raw_gain, self._filt_a, self._filt_b,
+                                                                   self._speed_f)
             sigma = self._noise
             if sigma > 0.0:
                 g = self._rng.gauss
@@ -394,13 +384,7 @@ class PMSM:
         elif command.__class__ is CurrentCommand:
             self._step_current(command.i_d_A, command.i_q_A)  # type: ignore[union-attr]
         else:
-            ud = command.u_d_V  # type: ignore[union-attr]
-            uq = command.u_q_V  # type: ignore[union-attr]
-            m2 = ud * ud + uq * uq
-            if m2 > self._ulim2:
-                g = self._ulim / math.sqrt(m2)
-                ud *= g
-                uq *= g
+            ud, uq = limit_voltage(command.u_d_V, command.u_q_V, self._ulim, self._ulim2)  # type: ignore[union-attr]
             self._ud = ud
             self._uq = uq
             self._integrate(ud, uq)
@@ -502,12 +486,9 @@ class PMSM:
         return th
 
     def _update_sensors(self) -> None:
-        thq = math.floor(self._th / self._rad_per_count) * self._rad_per_count if self._counts else self._th
-        raw = (thq - self._thq_prev) * (RPM_PER_RAD_S / self.ts_s)
-        self._thq_prev = thq
-        self._speed_raw = raw
-        a = self._filt_a
-        self._speed_f = a * self._speed_f + (1.0 - a) * raw
+        self._thq_prev, self._speed_raw, self._speed_f = sense(self._th, self._thq_prev, self._rad_per_count,
+                                                               self._raw_gain, self._filt_a, self._filt_b,
+                                                               self._speed_f)
         if self._noise > 0.0:
             g = self._rng.gauss
             self._id_m = self._id + self._noise * g(0.0, 1.0)

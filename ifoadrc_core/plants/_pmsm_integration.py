@@ -9,12 +9,23 @@ Coefficients ``coef = (R/L_d, p L_q/L_d, R/L_q, p L_d/L_q, p ψ_f/L_q, 1.5 p ψ_
   Runge-Kutta scheme of Cox & Matthews (ETD2RK) for the bilinear rest
   N = (p L_q ω i_q / L_d, -p L_d ω i_d / L_q, 1.5 p (L_d - L_q) i_d i_q / J).
 * :func:`rk4_advance`: classic RK4 on the full nonlinear model.
+* :func:`limit_voltage` (the inverter's circle |u_dq| <= U_dc/√3) and :func:`sense` (encoder,
+  speed from the angle difference, speed filter) of one tick.
+
+Each is a plain function that ``PMSM`` calls in the interpreter; ``*_kernel`` is the same source
+compiled with numba (``_jit``) for the compiled closed loop (``simulation/_compiled_engine``), so
+both paths do the same operations in the same order (same bits).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["etd_tables", "etd2_advance", "rk4_advance", "expm_taylor"]
+from .._jit import jit
+
+__all__ = ["etd_tables", "etd2_advance", "rk4_advance", "expm_taylor", "limit_voltage", "sense",
+           "etd2_kernel", "limit_voltage_kernel", "sense_kernel"]
 
 
 def expm_taylor(m):
@@ -181,3 +192,61 @@ def rk4_advance(coef: tuple[float, ...], x: tuple[float, float, float, float], a
         i_q += h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
         w += h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
     return i_d, i_q, w, th
+
+
+def limit_voltage(ud: float, uq: float, ulim: float, ulim2: float) -> tuple[float, float]:
+    """The applied voltage: the command projected radially onto |u_dq| <= ``ulim`` (``ulim2`` = ulim²).
+
+    Parameters
+    ----------
+    ud, uq : float
+        Commanded dq voltage (V).
+    ulim, ulim2 : float
+        U_dc/√3 (V) and its square.
+
+    Returns
+    -------
+    tuple of float
+        The applied (u_d, u_q) (V).
+    """
+    m2 = ud * ud + uq * uq
+    if m2 > ulim2:
+        g = ulim / math.sqrt(m2)
+        ud *= g
+        uq *= g
+    return ud, uq
+
+
+def sense(th: float, thq_prev: float, rad_per_count: float, raw_gain: float, filt_a: float, filt_b: float,
+          speed_f: float) -> tuple[float, float, float]:
+    """Sensors at a tick: encoder angle quantized to ``rad_per_count`` (0: ideal), raw speed
+    ``(θ_q - θ_q,prev) · raw_gain`` (r/min) and the filter y = a y_prev + b x (`figure_21`).
+
+    Parameters
+    ----------
+    th, thq_prev : float
+        True angle now and the quantized angle of the previous tick (rad).
+    rad_per_count : float
+        Encoder resolution (rad), 0 for an ideal encoder.
+    raw_gain : float
+        RPM_PER_RAD_S / ts.
+    filt_a, filt_b : float
+        Filter coefficients (a = exp(-ts/T_i), b = 1 - a).
+    speed_f : float
+        Filtered speed of the previous tick (r/min).
+
+    Returns
+    -------
+    tuple of float
+        (θ_q, raw speed, filtered speed).
+    """
+    if rad_per_count > 0.0:
+        th = math.floor(th / rad_per_count) * rad_per_count
+    raw = (th - thq_prev) * raw_gain
+    return th, raw, filt_a * speed_f + filt_b * raw
+
+
+#: the compiled forms (same sources) for the compiled closed loop
+etd2_kernel = jit(etd2_advance)
+limit_voltage_kernel = jit(limit_voltage)
+sense_kernel = jit(sense)

@@ -189,6 +189,7 @@ def simulate(
     changes: Iterable[ScheduledChange] = (),
     log_every: int = 1,
     meta: Mapping[str, Any] | None = None,
+    engine: str = "auto",
 ) -> Trace:
     """Run the closed loop for ``duration_s`` from the plant's and controller's present state.
 
@@ -203,6 +204,8 @@ def simulate(
     changes : :class:`ScheduledChange` list.
     log_every : keep every n-th tick in the trace.
     meta : extra entries of ``Trace.meta``.
+    engine : "auto" (the compiled loop of ``_compiled_engine`` for the PMSM servo stack it covers,
+        else the Python loop) or "python" (always the Python loop: test oracle, benchmark baseline).
 
     Returns
     -------
@@ -218,6 +221,8 @@ def simulate(
         raise ValueError(f"duration_s={duration_s!r} is out of range: it must be a finite number > 0 s")
     if isinstance(log_every, bool) or not isinstance(log_every, int) or log_every < 1:
         raise ValueError(f"log_every={log_every!r} is out of range: it must be an integer >= 1")
+    if engine not in ("auto", "python"):
+        raise ValueError(f"engine={engine!r} is not allowed: choose 'auto' or 'python'")
     n = int(round(duration_s / ts))
     ref = as_profile(reference)
     k0 = int(getattr(plant, "tick", 0))
@@ -243,6 +248,16 @@ def simulate(
                 controller.schedule(**ch.changes)
             else:
                 controller.reconfigure(**ch.changes)
+
+    info = {"ts_s": ts, "ticks": n, "log_every": log_every}
+    info.update(meta or {})
+    # the same product as t below: (k0 + k) * ts, k0 + k exact as a double
+    t_s = (k0 + np.arange(0, n, log_every, dtype=np.int64)) * ts
+    if engine == "auto":
+        from ._compiled_engine import covers, run_compiled
+
+        if covers(plant, controller):
+            return Trace(t_s, run_compiled(plant, controller, ref, n, k0, sched, apply, log_every), info)
 
     next_change = change_ticks.pop(0) if change_ticks else -1
     # a chunk keeps several new objects per tick alive, which the cyclic garbage collector
@@ -283,9 +298,4 @@ def simulate(
         if gc_was_enabled:
             gc.enable()
 
-    data = log.columns()
-    info = {"ts_s": ts, "ticks": n, "log_every": log_every}
-    info.update(meta or {})
-    # the same product as t above: (k0 + k) * ts, k0 + k exact as a double
-    t_s = (k0 + np.arange(0, n, log_every, dtype=np.int64)) * ts
-    return Trace(t_s, data, info)
+    return Trace(t_s, log.columns(), info)
