@@ -27,8 +27,10 @@ from typing import Any, Callable
 import numpy as np
 
 from .._jit import jit
+from ..controllers import ADRCController, SpeedServo
 from ..controllers._current_loop import dq_pi_kernel
 from ..controllers._kernels import adrc_sample
+from ..plants import PMSM, PMSMMeasurement, VoltageCommand
 from ..plants._pmsm_integration import etd2_kernel, limit_voltage_kernel, sense_kernel
 from ._profiles import Constant, Piecewise, Ramp, Step, Sum
 
@@ -182,9 +184,6 @@ def profile_values(profile: Callable[[float], float], t_s: np.ndarray) -> np.nda
 
 
 def _columns() -> tuple[str, ...]:
-    from ..controllers import SpeedServo
-    from ..plants import PMSM, PMSMMeasurement, VoltageCommand
-
     meas = tuple(f.name for f in fields(PMSMMeasurement) if f.name != "t_s")
     cmd = tuple("cmd_" + f.name for f in fields(VoltageCommand))
     return ("reference",) + meas + cmd + PMSM.LOG_FIELDS + SpeedServo.LOG_FIELDS
@@ -196,16 +195,12 @@ assert len(COLUMNS) == NCOL
 
 
 def _plant_ok(plant: Any) -> bool:
-    from ..plants import PMSM, VoltageCommand
-
     return (type(plant) is PMSM and plant._fast and plant._noise == 0.0
             and (not plant.computation_delay or type(plant._pending) is VoltageCommand))
 
 
 def _servo_kind_ok(servo: Any) -> bool:
     """A SpeedServo with voltage output and a compiled ADRC."""
-    from ..controllers import ADRCController, SpeedServo
-
     if type(servo) is not SpeedServo or servo._ideal:
         return False
     sp = servo.speed_controller
@@ -269,8 +264,6 @@ class _Packed:
         self.est = sp._real.est
 
     def write_back(self, plant: Any, servo: Any, ticks: int) -> None:
-        from ..plants import VoltageCommand
-
         v = self.ps.tolist()
         p = plant
         (p._id, p._iq, p._w, p._th, p._thq_prev, p._ud, p._uq, p._speed_raw, p._speed_f,
@@ -322,10 +315,7 @@ def run_compiled(plant: Any, servo: Any, ref: Callable[[float], float], n: int, 
     ts = float(plant.ts_s)
     kk = k0 + np.arange(n, dtype=np.int64)
     refs = profile_values(ref, kk * ts)
-    # the load of the period after tick k: PMSM evaluates it at (k_plant + 0.5) ts
-    kp0 = plant._k
-    loads = (profile_values(plant._load_fn, (kp0 + np.arange(n, dtype=np.int64) + 0.5) * ts)
-             if plant._load_fn is not None else np.full(n, plant._load_const))
+    loads = np.zeros(n)
     lo, hi = servo._ref_min, servo._ref_max
     over = (refs > hi) | (refs < lo)
     out = np.full(((n + log_every - 1) // log_every, NCOL), math.nan)
@@ -340,6 +330,13 @@ def run_compiled(plant: Any, servo: Any, ref: Callable[[float], float], n: int, 
             _python_tick(plant, servo, k, float(refs[k]), k % log_every == 0, out, log_every)
             k += 1
         if k < stop:
+            # the load of the period after tick k (the plant's profile now): PMSM.step evaluates
+            # it at (k_plant + 0.5) ts
+            if plant._load_fn is not None:
+                kp = plant._k + np.arange(stop - k, dtype=np.int64)
+                loads[k:stop] = profile_values(plant._load_fn, (kp + 0.5) * ts)
+            else:
+                loads[k:stop] = plant._load_const
             pk = _Packed(plant, servo)
             pmsm_servo_loop(pk.ps, pk.pc, pk.tab, pk.coef, pk.ss, pk.sc, pk.clc, pk.abuf, pk.acc, pk.est, refs,
                             loads, k, stop, log_every, out)

@@ -21,6 +21,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from ._compiled_engine import covers, run_compiled
 from ._profiles import ProfileLike, as_profile
 
 __all__ = ["ScheduledChange", "Trace", "simulate"]
@@ -254,8 +255,6 @@ def simulate(
     # the same product as t below: (k0 + k) * ts, k0 + k exact as a double
     t_s = (k0 + np.arange(0, n, log_every, dtype=np.int64)) * ts
     if engine == "auto":
-        from ._compiled_engine import covers, run_compiled
-
         if covers(plant, controller):
             return Trace(t_s, run_compiled(plant, controller, ref, n, k0, sched, apply, log_every), info)
 
