@@ -3,7 +3,10 @@
     .venv/bin/python bench/bench_simulation.py [--quick] [--repeat N]
 
 1. real-time factor of one full-stack scenario in-process (PMSM + dq PI current loop 16 kHz +
-   IO/FO/IFO-ADRC speed loop 8 kHz, 0 -> 1000 r/min step, 1 s of motor time); target >= 5x;
+   IO/FO/IFO-ADRC speed loop 8 kHz, 0 -> 1000 r/min step, 1 s of motor time) on the compiled loop
+   (``simulation/_compiled_engine``), against the former Python engine in the same run
+   (``simulate(engine="python")`` with the pure-Python ADRC kernels); target >= 10x for IFO-ADRC
+   with the estimates logged;
 2. per-part cost (plant step, servo tick) in µs;
 3. batch throughput (scenarios and ticks per second: plain loop, 2 worker processes, and the
    numpy-vectorized batch);
@@ -147,14 +150,14 @@ def full_stack(repeat: int, duration_s: float) -> None:
           f"{'real-time factor':>17} {'us/tick':>8} {'former Python engine (s)':>25} {'speed-up':>9}")
     from ifoadrc_core.controllers import ADRCController
 
-    def best_run(sc) -> tuple[float, float, float]:
+    def best_run(sc, engine: str = "auto") -> tuple[float, float, float]:
         walls, cpus, builds = [], [], []
         for _ in range(repeat):
             t0 = time.perf_counter()
             plant, ctrl = sc.build()
             builds.append(time.perf_counter() - t0)
             t0, c0 = time.perf_counter(), time.process_time()
-            simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s)
+            simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s, engine=engine)
             walls.append(time.perf_counter() - t0)
             cpus.append(time.process_time() - c0)
         return min(walls), min(cpus), min(builds)
@@ -165,17 +168,17 @@ def full_stack(repeat: int, duration_s: float) -> None:
             sc = section6_scenario(alg, duration_s=duration_s).with_(log_estimates=est)
             ticks = int(round(duration_s / sc.servo.ts_s))
             wall, cpu, build = best_run(sc)
-            # the same run with the former pure-Python kernel of the speed loop (controllers/_reference)
+            # the same run on the former Python engine: the Python loop of _engine (engine="python")
+            # with the former pure-Python kernel of the speed loop (controllers/_reference)
             former = sc.with_(speed_controller_factory=lambda cfg=sc.servo.speed_loop: ADRCController(cfg, engine="auto"))
-            wall_py = best_run(former)[0]
+            wall_py = best_run(former, engine="python")[0]
             if (alg, est) == ("ifo", True):
                 target = wall_py / wall
             print(f"   {alg + '-adrc':<10} {'logged' if est else 'off':<9} {build:9.3f} "
                   f"{wall:8.3f} {cpu:8.3f} {duration_s / wall:16.2f}x {wall / ticks * 1e6:8.2f} "
                   f"{wall_py:25.3f} {wall_py / wall:8.2f}x")
     print(f"   target: IFO-ADRC, estimates logged, >= 10x the Python engine: "
-          f"{'met' if target >= 10.0 else 'NOT met'} ({target:.2f}x; the plant, current loop and engine "
-          f"are still Python)")
+          f"{'met' if target >= 10.0 else 'NOT met'} ({target:.2f}x; compiled loop: simulation/_compiled_engine)")
 
 
 def parts(repeat: int) -> None:
