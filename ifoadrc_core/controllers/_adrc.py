@@ -28,7 +28,7 @@ from ..observers import LinearNetwork, add_eso, integer_ss
 from ..observers import Structured
 from ..statespace import SS
 from ._adrc_config import ADRCConfig
-from ._kernels import CompiledKernel
+from ._kernels import CompiledKernel, outputs_function
 from ._reference import make_reference_kernel  # only for engine != "compiled" (tests, bench baseline)
 
 __all__ = ["ADRCController", "controller_network"]
@@ -285,8 +285,14 @@ class ADRCController:
 
     def _observer_outputs(self) -> np.ndarray:
         """``[z_1..z_{n+1}, q_hat, u0]`` of the last sample: one product over the kernel's record
-        ``[x, u, r, y, dr]`` (read in place, no copy)."""
-        return self._real.est.dot(np.asarray(self._kernel.record(), dtype=float))
+        ``[x, u, r, y, dr]`` (read in place, no copy); with the compiled kernel the compiled
+        ``_kernels.observer_outputs`` (the sums the compiled engine loop logs, same bits)."""
+        est = self._real.est
+        if self._fast is not None:
+            out = np.empty(est.shape[0])
+            outputs_function()(est, self._kernel.record(), out)
+            return out
+        return est.dot(np.asarray(self._kernel.record(), dtype=float))
 
     def realization(self) -> SS:
         """The realization of the update.

@@ -22,7 +22,8 @@ import numpy as np
 
 from .._jit import entry, jit, python
 
-__all__ = ["CompiledKernel", "KernelCommon", "adrc_sample", "layout", "HEADER"]
+__all__ = ["CompiledKernel", "KernelCommon", "adrc_sample", "observer_outputs", "outputs_function", "layout",
+           "HEADER"]
 
 #: Header of ``buf``: fade, decay, u_min, u_max, K, n_dr, history capacity, history length, history position.
 HEADER = 9
@@ -123,10 +124,23 @@ def adrc_step_general(buf, r, y, dr, u_applied, has_applied):
     return adrc_sample(buf, np.empty(int(buf[_K])), r, y, dr, True, u_applied, has_applied)
 
 
+@jit
+def observer_outputs(est, rec, out):
+    """``out = est @ rec``, each row summed left to right: the signals ``[z_1..z_{n+1}, q_hat, u0]``
+    of the last sample from the record ``[x_k, u, r, y, dr]`` (``ADRCController.estimates``)."""
+    for i in range(est.shape[0]):
+        s = 0.0
+        for j in range(est.shape[1]):
+            s += est[i, j] * rec[j]
+        out[i] = s
+
+
 _STEP_SIG = "float64(float64[::1], float64, float64)"
+_OUTPUTS_SIG = "void(float64[:, ::1], float64[::1], float64[::1])"
 _GENERAL_SIG = "float64(float64[::1], float64, float64, float64[::1], float64, boolean)"
 _step = None
 _general = None
+_outputs = None
 
 
 def step_function():
@@ -135,6 +149,14 @@ def step_function():
     if _step is None:
         _step = entry(adrc_step, _STEP_SIG)
     return _step
+
+
+def outputs_function():
+    """The compiled :func:`observer_outputs` (one signature, loaded once per process)."""
+    global _outputs
+    if _outputs is None:
+        _outputs = entry(observer_outputs, _OUTPUTS_SIG)
+    return _outputs
 
 
 def _general_function():

@@ -7,9 +7,8 @@ else the Python loop of ``_engine``. Tick k does what ``_engine`` documents, wit
 functions compiled from the same sources (``plants._pmsm_integration``: ``limit_voltage``,
 ``etd2_advance``, ``sense``; ``controllers._current_loop.dq_pi``; ``controllers._kernels.adrc_sample``)
 in the same order, so the traces equal the Python loop's bit for bit (the ROS nodes, which step the
-Python objects, too). The one exception is the logged observer signals (``z1``, ``f_hat``,
-``q_hat``, ``u0``): a scalar sum here, numpy's ``dot`` in ``ADRCController.signals`` (rounding-level
-differences; they feed nothing back).
+Python objects, too), the logged observer signals (``z1``, ``f_hat``, ``q_hat``, ``u0``:
+``controllers._kernels.observer_outputs``, as ``ADRCController.signals``) included.
 
 The reference and the load torque are evaluated for all ticks before the loop
 (:func:`profile_values`: the library's profiles vectorized with the same arithmetic, any other
@@ -29,7 +28,7 @@ import numpy as np
 from .._jit import jit
 from ..controllers import ADRCController, SpeedServo
 from ..controllers._current_loop import dq_pi_kernel
-from ..controllers._kernels import adrc_sample
+from ..controllers._kernels import adrc_sample, observer_outputs
 from ..plants import PMSM, PMSMMeasurement, VoltageCommand
 from ..plants._pmsm_integration import etd2_kernel, limit_voltage_kernel, sense_kernel
 from ._profiles import Constant, Piecewise, Ramp, Step, Sum
@@ -59,6 +58,7 @@ def pmsm_servo_loop(ps, pc, tab, coef, ss, sc, clc, abuf, acc, est, refs, loads,
     the load torque of the period after it. Rows of the kept ticks go to ``out[k // log_every]``
     (column order: :data:`COLUMNS`)."""
     no_dr = abuf[:0]
+    sig = np.empty(est.shape[0])
     for k in range(k_first, n):
         r_rpm = refs[k]
         # measurement of this tick (the sensors of the last step)
@@ -94,14 +94,13 @@ def pmsm_servo_loop(ps, pc, tab, coef, ss, sc, clc, abuf, acc, est, refs, loads,
             ss[_ROW + 2] = y
             ss[_ROW + 3] = u
             if sc[_LOGEST] != 0.0:  # ADRCController.signals: rows z1, f_hat, q_hat, u0 of est @ record
-                rec = abuf[9 + int(abuf[4]):]
+                K = int(abuf[4])
+                observer_outputs(est, abuf[9 + K:9 + K + est.shape[1]], sig)
                 m = est.shape[0]
-                for j in range(4):
-                    row = 0 if j == 0 else m - 4 + j
-                    s = 0.0
-                    for i in range(est.shape[1]):
-                        s += est[row, i] * rec[i]
-                    ss[_ROW + 4 + j] = s
+                ss[_ROW + 4] = sig[0]
+                ss[_ROW + 5] = sig[m - 3]
+                ss[_ROW + 6] = sig[m - 2]
+                ss[_ROW + 7] = sig[m - 1]
         ss[_K] = ks + 1
         # current loop (CurrentController.step)
         ud, uq, xd, xq, sat = dq_pi_kernel(clc, sc[_IMAX], sc[_UMAX], ss[_XD], ss[_XQ], sc[_IDREF], ss[_IQREF],

@@ -1,13 +1,12 @@
 """The compiled closed loop of the engine (``simulation/_compiled_engine``) against the Python loop.
 
 The compiled loop runs the same functions as the Python objects (``limit_voltage``, ``etd2_advance``,
-``sense``, ``dq_pi``, ``adrc_sample``), compiled from the same sources, in the same order: every
-signal that feeds back is equal bit for bit (no reordered sum; numba emits no fused multiply-add
-without fastmath). The logged observer signals are the one exception: ``ADRCController.signals``
-takes numpy's ``dot`` of the estimate rows with the record ``[x, u, r, y]`` (BLAS order), the loop a
-left-to-right sum; they feed nothing back, so each sample differs by at most the rounding of one
-n-term sum in two orders, ``n eps sum_j |est_ij rec_j|`` (``tolerances.reduction_tol``), checked
-per sample against that bound computed from the Python run's own records.
+``sense``, ``dq_pi``, ``adrc_sample``, ``observer_outputs``), compiled from the same sources, in the
+same order: every column is equal bit for bit (no reordered sum; numba emits no fused multiply-add
+without fastmath), and the objects are left in the same state. The logged observer signals are
+compiled sums in both paths; checked against numpy's product (another summation order) within the
+rounding of one n-term sum in two orders, ``n eps sum_j |est_ij rec_j|`` (``tolerances.reduction_tol``),
+per sample.
 """
 import numpy as np
 import pytest
@@ -54,31 +53,29 @@ def test_compiled_loop_equals_python_loop(name):
     assert a.columns == b.columns
     np.testing.assert_array_equal(a.t_s, b.t_s)
     for col in a.columns:
-        if col not in EST:
-            np.testing.assert_array_equal(a[col], b[col], err_msg=col)
+        np.testing.assert_array_equal(a[col], b[col], err_msg=col)
     assert sa == sb  # the objects are left in the same state
     assert np.nanmax(np.abs(a.speed_rpm)) > 100.0
 
 
-def test_logged_estimates_within_the_rounding_of_one_sum():
+def test_logged_estimates_are_the_product_within_the_rounding_of_one_sum():
     sc = section6_scenario("ifo", duration_s=0.03)
-    a, b, _, _ = _runs(sc)
-    # the bound of each sample from the Python objects' records (same run as b)
+    a, _, _, _ = _runs(sc)
     p, c = sc.build()
     adrc = c.speed_controller
     est = adrc._real.est
-    rows = (0, est.shape[0] - 3, est.shape[0] - 2, est.shape[0] - 1)
-    bounds = []
-    for k in range(len(b)):
+    rows = [0, est.shape[0] - 3, est.shape[0] - 2, est.shape[0] - 1]
+    worst = 0.0
+    for k in range(len(a)):
         m = p.measure()
-        cmd = c.step(m, float(b.reference[k]))
-        scale = np.abs(est) @ np.abs(adrc._kernel.record())
-        bounds.append([reduction_tol(est.shape[1], scale[i]) for i in rows])
+        cmd = c.step(m, float(a.reference[k]))
+        rec = np.array(adrc._kernel.record())
+        bound = np.array([reduction_tol(est.shape[1], v) for v in (np.abs(est) @ np.abs(rec))[rows]])
+        logged = np.array([a[col][k] for col in EST])
+        assert np.all(np.abs(logged - (est @ rec)[rows]) <= bound), k
+        worst = max(worst, float(np.max(np.abs(logged - (est @ rec)[rows]) / bound)))
         p.step(cmd)
-    bounds = np.array(bounds)
-    for j, col in enumerate(EST):
-        diff = np.abs(a[col] - b[col])
-        assert np.all(diff <= bounds[:, j]), (col, float(np.max(diff / bounds[:, j])))
+    assert np.isfinite(worst)
 
 
 def test_over_rated_reference_raises_at_its_tick():
