@@ -118,6 +118,33 @@ class _Realization:
         return x
 
 
+_REALIZATIONS: dict[ADRCConfig, _Realization] = {}
+#: configurations whose realization is kept (a sweep meets the same controller with many plants)
+REALIZATION_CACHE_SIZE = 256
+
+
+def realization_of(cfg: ADRCConfig) -> _Realization:
+    """The composed realization of ``cfg``, shared by equal configurations (read-only arrays;
+    the oldest of :data:`REALIZATION_CACHE_SIZE` kept is dropped first)."""
+    try:
+        real = _REALIZATIONS.get(cfg)
+    except TypeError:  # a configuration with unhashable options: no sharing
+        return _Realization(cfg)
+    if real is None:
+        real = _Realization(cfg)
+        for v in vars(real).values():
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
+            elif isinstance(v, tuple):
+                for m in v:
+                    if isinstance(m, np.ndarray):
+                        m.setflags(write=False)
+        if len(_REALIZATIONS) >= REALIZATION_CACHE_SIZE:
+            del _REALIZATIONS[next(iter(_REALIZATIONS))]
+        _REALIZATIONS[cfg] = real
+    return real
+
+
 # ----------------------------------------------------------------------------------------------
 # the controller
 
@@ -142,7 +169,7 @@ class ADRCController:
         self._engine = engine
         self._pending: tuple[ADRCConfig, _Realization] | None = None
         self._pending_output = None
-        self._set_config(config, _Realization(config), deque())
+        self._set_config(config, realization_of(config), deque())
         self.reset()
 
     # ------------------------------------------------------------------ setup
@@ -338,11 +365,11 @@ class ADRCController:
         self._engine = st["engine"]
         self._pending = None
         self._pending_output = None
-        self._set_config(st["config"], _Realization(st["config"]), deque())
+        self._set_config(st["config"], realization_of(st["config"]), deque())
         self._kernel.restore(st["kernel"])
         self._hist_complete = st["hist_complete"]
         if st["pending"] is not None:
-            self._pending = (st["pending"], _Realization(st["pending"]))
+            self._pending = (st["pending"], realization_of(st["pending"]))
 
     # ------------------------------------------------------------------ reconfiguration
     def reconfigure(self, **changes: Any) -> None:
@@ -354,7 +381,7 @@ class ADRCController:
         if new.ts_s != self.config.ts_s:
             raise ValueError(f"ts_s={new.ts_s!r} is out of range: the sampling period cannot change at run time "
                              f"(it is {self.config.ts_s!r} s)")
-        self._pending = (new, _Realization(new))
+        self._pending = (new, realization_of(new))
 
     def _switch(self, r: float, y: float, dr: Sequence[float] | None) -> np.ndarray | None:
         new_cfg, real = self._pending  # type: ignore[misc]

@@ -25,7 +25,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import jit_nogil
 from ..controllers import ADRCController, SpeedServo
 from ..controllers._current_loop import dq_pi_kernel
 from ..controllers._kernels import adrc_sample, observer_outputs
@@ -51,12 +51,12 @@ RPM_PER_RAD_S = 30.0 / math.pi
 NCOL = 23
 
 
-@jit
+@jit_nogil
 def pmsm_servo_loop(ps, pc, tab, coef, ss, sc, clc, abuf, acc, est, refs, loads, k_first, n, log_every, out):
     """Ticks ``k_first .. n-1`` of the closed loop (``_engine``'s order: measure, log the plant row,
     servo step, log the servo row, plant step); ``refs[k]`` the reference of tick k, ``loads[k]``
-    the load torque of the period after it. Rows of the kept ticks go to ``out[k // log_every]``
-    (column order: :data:`COLUMNS`)."""
+    the load torque of the period after it. The kept ticks go to ``out[:, k // log_every]``
+    (one row of ``out`` per column of :data:`COLUMNS`)."""
     no_dr = abuf[:0]
     sig = np.empty(est.shape[0])
     for k in range(k_first, n):
@@ -64,22 +64,22 @@ def pmsm_servo_loop(ps, pc, tab, coef, ss, sc, clc, abuf, acc, est, refs, loads,
         # measurement of this tick (the sensors of the last step)
         spf, raw, idm, iqm = ps[_SPF], ps[_RAW], ps[_IDM], ps[_IQM]
         keep = k % log_every == 0
-        o = out[k // log_every]
+        i_log = k // log_every
         if keep:
             i_d, i_q = ps[_ID], ps[_IQ]
-            o[0] = r_rpm
-            o[1] = ps[_THQ]
-            o[2] = spf
-            o[3] = raw
-            o[4] = idm
-            o[5] = iqm
-            o[8] = ps[_W] * RPM_PER_RAD_S
-            o[9] = i_d
-            o[10] = i_q
-            o[11] = ps[_UD]
-            o[12] = ps[_UQ]
-            o[13] = pc[_KT] * i_q + pc[_KREL] * i_d * i_q
-            o[14] = loads[k]
+            out[0, i_log] = r_rpm
+            out[1, i_log] = ps[_THQ]
+            out[2, i_log] = spf
+            out[3, i_log] = raw
+            out[4, i_log] = idm
+            out[5, i_log] = iqm
+            out[8, i_log] = ps[_W] * RPM_PER_RAD_S
+            out[9, i_log] = i_d
+            out[10, i_log] = i_q
+            out[11, i_log] = ps[_UD]
+            out[12, i_log] = ps[_UQ]
+            out[13, i_log] = pc[_KT] * i_q + pc[_KREL] * i_d * i_q
+            out[14, i_log] = loads[k]
         # speed loop every N-th tick (SpeedServo.step)
         ks = int(ss[_K])
         if ks % int(sc[_DIV]) == 0:
@@ -112,9 +112,9 @@ def pmsm_servo_loop(ps, pc, tab, coef, ss, sc, clc, abuf, acc, est, refs, loads,
         ss[_SAT] = 1.0 if sat else 0.0
         if keep:
             for j in range(8):
-                o[15 + j] = ss[_ROW + j]
-            o[6] = ud
-            o[7] = uq
+                out[15 + j, i_log] = ss[_ROW + j]
+            out[6, i_log] = ud
+            out[7, i_log] = uq
         # plant step (PMSM.step, its common path)
         if pc[_DELAY] != 0.0:
             ud, ps[_PUD] = ps[_PUD], ud
@@ -282,12 +282,12 @@ class _Packed:
 
 
 def _python_tick(plant: Any, servo: Any, k: int, r: float, keep: bool, out: np.ndarray, log_every: int) -> None:
-    """Tick k with the Python objects (``_engine``'s per-tick order), its row into ``out`` if kept."""
+    """Tick k with the Python objects (``_engine``'s per-tick order), its values into ``out`` if kept."""
     m = plant.measure()
     if keep:
         prow = plant.log_row()
         c = servo.step(m, r)
-        out[k // log_every] = ((r, m.angle_rad, m.speed_rpm, m.speed_raw_rpm, m.i_d_A, m.i_q_A, c.u_d_V, c.u_q_V)
+        out[:, k // log_every] = ((r, m.angle_rad, m.speed_rpm, m.speed_raw_rpm, m.i_d_A, m.i_q_A, c.u_d_V, c.u_q_V)
                                + tuple(prow) + tuple(servo.log_row()))
     else:
         c = servo.step(m, r)
@@ -317,7 +317,7 @@ def run_compiled(plant: Any, servo: Any, ref: Callable[[float], float], n: int, 
     loads = np.zeros(n)
     lo, hi = servo._ref_min, servo._ref_max
     over = (refs > hi) | (refs < lo)
-    out = np.full(((n + log_every - 1) // log_every, NCOL), math.nan)
+    out = np.empty((NCOL, (n + log_every - 1) // log_every))  # every kept tick writes every column
     change_ticks = sorted(sched)
     k = 0
     while k < n:
@@ -341,4 +341,4 @@ def run_compiled(plant: Any, servo: Any, ref: Callable[[float], float], n: int, 
                             loads, k, stop, log_every, out)
             pk.write_back(plant, servo, stop - k)
             k = stop
-    return {name: np.ascontiguousarray(out[:, i]) for i, name in enumerate(COLUMNS)}
+    return dict(zip(COLUMNS, out))

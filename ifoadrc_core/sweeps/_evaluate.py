@@ -12,7 +12,7 @@ Per scenario (:func:`evaluate_chunk`):
   true plant: `eq_45` of the true motor (section6; the current loop taken as ideal there) or
   ``b / (s (s + a_o))`` (section5, `eq_53_`; exact as long as no limit is active);
 * the simulated step 0 -> ``run.step`` from rest (section6: the PMSM servo of
-  ``presets.section6_scenario``, vectorized by ``simulation.run_batch`` where eligible; section5:
+  ``presets.section6_scenario``, each on the compiled closed loop of ``simulation.simulate``; section5:
   ``BatchADRC`` on ``BatchLTIPlant``), on the feedback n_f (section6) or y (section5) per unit of
   the step: ``finite``, ``tail_error`` (max |r - y| / |step| over the last ``run.tail_fraction``),
   ``tail_saturated`` (i_q* or u at its limit anywhere in that tail), ``well_behaved`` (finite,
@@ -38,7 +38,7 @@ from ..metrics import step_metrics
 from ..plants import BatchLTIPlant, LTIPlantParams, SensorParams, speed_loop_b0, speed_loop_plant
 from ..presets import PAPER_SECTION5_OBSERVER, PAPER_SECTION6_OBSERVER, OBSERVER_PRESETS, SECTION5, SECTION5_DESIGN, \
     section6_adrc_config, section6_scenario
-from ..simulation import run_batch, vectorizable
+from ..simulation import run_batch
 from ._spec import SweepSpec
 
 __all__ = ["Point", "point", "points", "chunk_points", "n_chunks", "evaluate_chunk", "RESULT_COLUMNS",
@@ -240,8 +240,7 @@ def _run_section5(spec: SweepSpec, pts: Sequence[Point], cache: dict) -> list[di
 def _run_section6(spec: SweepSpec, pts: Sequence[Point], cache: dict) -> list[dict[str, Any]]:
     built = [_section6(spec, p) for p in pts]
     scs = [sc for sc, _ in built]
-    traces = run_batch(scs, vectorize=vectorizable(scs) is None and all(
-        sc.sensors.current_noise_std_A == 0.0 for sc in scs))
+    traces = run_batch(scs)  # the compiled closed loop per scenario (noise-free ones; noisy: the Python loop)
     rows = []
     for (sc, (b, a)), tr in zip(built, traces):
         stab = _stability(sc.servo.speed_loop, b, a, cache)

@@ -15,7 +15,7 @@ import pytest
 from cli_helpers import run_cli
 from ifoadrc_core.metrics import step_metrics
 from ifoadrc_core.presets import PAPER_SECTION6_OBSERVER, section6_scenario
-from ifoadrc_core.simulation import run_scenario
+from ifoadrc_core.simulation import run_scenario, simulate
 from ifoadrc_core.studies.sweep import map_cells, summarize
 from ifoadrc_core.sweeps import MAX_SCENARIOS, SweepSpecError, evaluate_chunk, parse_sweep, point, points
 
@@ -145,7 +145,7 @@ def test_eigenvalue_boundary_agrees_with_the_simulated_map_on_a_linear_sweep():
 
 
 def test_section6_rows_equal_the_per_tick_servo_and_the_eq45_check():
-    """The vectorized PMSM batch of a sweep chunk against the per-tick objects (run_scenario)."""
+    """The PMSM rows of a sweep chunk against the per-tick objects (run_scenario, the Python loop)."""
     doc = {"preset": "section6", "algorithms": ["io", "ifo"], "run": {"duration_s": 0.12, "step": 300.0},
            "axes": {"gain_scale": {"values": [1.0, 3.0]}, "inertia_scale": {"values": [1.0, 2.0]}}}
     spec = parse_sweep(doc)
@@ -156,12 +156,13 @@ def test_section6_rows_equal_the_per_tick_servo_and_the_eq45_check():
         sc = section6_scenario(p.algorithm, v["gain_scale"], step_rpm=300.0, duration_s=0.12,
                                plant_motor=replace(spec.motor, j_kg_m2=spec.motor.j_kg_m2 * v["inertia_scale"]),
                                **PAPER_SECTION6_OBSERVER)
-        tr = run_scenario(sc)
+        plant, ctrl = sc.build()
+        tr = simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s, engine="python")
         m = step_metrics(tr.t_s, tr.speed_rpm / 300.0, 1.0)
-        # equal to rounding (the vectorized engine is tested equal to run_scenario to ~1e-9)
-        assert math.isclose(r["iae"], m.iae, rel_tol=1e-7)
-        assert math.isclose(r["overshoot_pct"], m.overshoot_pct, rel_tol=1e-6, abs_tol=1e-9)
-        assert math.isclose(r["peak_abs_actuator"], float(np.max(np.abs(tr.i_q_A))), rel_tol=1e-7)
+        # the sweep's compiled loop computes what the Python loop does, in the same order: equal
+        assert r["iae"] == m.iae
+        assert r["overshoot_pct"] == m.overshoot_pct
+        assert r["peak_abs_actuator"] == float(np.max(np.abs(tr.i_q_A)))
     assert all(r["eig_stable"] and 0.9 < r["spectral_radius"] < 1.0 for r in rows)
 
 
