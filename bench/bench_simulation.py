@@ -16,7 +16,10 @@
    their ratio. gym-electric-motor is a benchmark-only dependency: when it cannot be imported
    here, the row runs in the interpreter named by ``IFOADRC_BENCH_GEM_PYTHON`` (for example a
    separate venv: ``python3.11 -m venv /tmp/benchvenv && /tmp/benchvenv/bin/pip install
-   gym-electric-motor==3.0.3``), else it is skipped with a message.
+   gym-electric-motor==3.0.3``), else it is skipped with a message;
+5. the Section VI batch of issue 15: 10,000 scenarios of 0.6 s (gains, observer bandwidth,
+   inertia) on the compiled loop in 2 processes, against the former Python engine and the
+   vectorized batch on a sample of them in the same run.
 """
 from __future__ import annotations
 
@@ -227,6 +230,82 @@ def batch(repeat: int, count: int, duration_s: float) -> None:
               f"scenario-ticks/s, {count * duration_s / wall:5.2f} motor-s/s")
 
 
+def _section6_batch_scenarios(indices) -> list:
+    """Scenario i of the Section VI robustness batch: algorithm, gain scale, observer bandwidth
+    and inertia from i (a 3 x 8 x 7 x 60 grid walked in order), 0 -> 1000 r/min, 0.6 s."""
+    from ifoadrc_core.plants import MOTOR_60ST_M00630C
+    from ifoadrc_core.presets import section6_scenario
+
+    out = []
+    for i in indices:
+        alg = ("io", "fo", "ifo")[i % 3]
+        k = 0.6 + 0.1 * ((i // 3) % 8)
+        wo = 500.0 + 50.0 * ((i // 24) % 7)
+        j = 0.5 + 2.5 * ((i // 168) % 60) / 59
+        out.append(section6_scenario(alg, k, duration_s=0.6, omega_o_rad_s=wo,
+                                     plant_motor=MOTOR_60ST_M00630C.scaled(j_kg_m2=j)).with_(log_estimates=False))
+    return out
+
+
+_BATCH: list = []  # the scenarios of section6_batch, made before the worker processes fork
+
+
+def _section6_batch_part(bounds: tuple[int, int]) -> tuple[int, float]:
+    """Run scenarios lo..hi-1 of ``_BATCH`` (a worker process): count and the sum of final speeds."""
+    from ifoadrc_core.simulation import run_scenario
+
+    lo, hi = bounds
+    return hi - lo, sum(float(run_scenario(_BATCH[i]).speed_rpm[-1]) for i in range(lo, hi))
+
+
+def section6_batch(count: int, sample: int) -> None:
+    """Item 3 of issue 15: a batch of ``count`` Section VI scenarios (gains, observer bandwidth,
+    inertia) on both cores against the former Python engine (per-scenario Python loop with the
+    pure-Python ADRC kernels, and the numpy-vectorized batch the sweeps used) on a sample. Rates
+    include building the plant and controller objects, not making the ``Scenario`` records."""
+    import multiprocessing as mp
+
+    sys.path.insert(0, str(ROOT))
+    from ifoadrc_core.controllers import ADRCController
+    from ifoadrc_core.simulation import run_batch, run_scenario, simulate
+
+    print(f"\n5) Section VI batch: {count} scenarios of 0.6 s (IO/FO/IFO x gain x omega_o x inertia), 0 -> 1000 r/min")
+    t0 = time.perf_counter()
+    _BATCH[:] = _section6_batch_scenarios(range(count))
+    print(f"   making the {count} Scenario objects: {time.perf_counter() - t0:.1f} s (not in the rates below)")
+    sample_scs = _BATCH[::max(1, count // sample)][:sample]
+    run_scenario(sample_scs[0])  # load the kernels
+
+    def rate(fn) -> float:
+        t0 = time.perf_counter()
+        fn()
+        return len(sample_scs) / (time.perf_counter() - t0)
+
+    def former(sc):
+        sc = sc.with_(speed_controller_factory=lambda cfg=sc.servo.speed_loop: ADRCController(cfg, engine="auto"))
+        plant, ctrl = sc.build()
+        return simulate(plant, ctrl, sc.speed_ref_rpm, sc.duration_s, engine="python")
+
+    r_py = rate(lambda: [former(sc) for sc in sample_scs])
+    r_vec = rate(lambda: run_batch(sample_scs, vectorize=True))
+    r_c1 = rate(lambda: [run_scenario(sc) for sc in sample_scs])
+    print(f"   sample of {len(sample_scs)}, 1 process: former Python engine {r_py:7.1f} scenarios/s, "
+          f"vectorized numpy batch {r_vec:7.1f}, compiled loop {r_c1:7.1f} ({r_c1 / r_py:.1f}x the Python engine)")
+    ctx = mp.get_context("fork")  # the workers inherit _BATCH and the loaded kernels
+    half = count // 2
+    t0 = time.perf_counter()
+    with ctx.Pool(2) as pool:
+        done = pool.map(_section6_batch_part, [(0, half), (half, count)])
+    wall = time.perf_counter() - t0
+    n_done = sum(n for n, _ in done)
+    r_c2 = n_done / wall
+    print(f"   all {n_done}, compiled loop on 2 processes: {wall:6.1f} s, {r_c2:7.1f} scenarios/s "
+          f"(mean final speed {sum(t for _, t in done) / n_done:.1f} r/min)")
+    print(f"   target: >= 10x the Python engine's scenarios/s: {'met' if r_c2 >= 10 * r_py else 'NOT met'} "
+          f"({r_c2 / r_py:.1f}x the 1-process Python engine, {r_c2 / (2 * r_py):.1f}x twice its rate; "
+          f"{r_c2 / r_vec:.1f}x the vectorized batch)")
+
+
 def side_by_side(duration_s: float, repeat: int) -> None:
     print(f"\n4) same PI cascade, 0 -> 1000 r/min, {duration_s:g} s of motor time, 62.5 us ticks (best of {repeat})")
     ours = min((ours_cascade_row(duration_s) for _ in range(repeat)), key=lambda r: r["wall_s"])
@@ -278,6 +357,7 @@ def main(argv: list[str] | None = None) -> int:
     parts(rep)
     batch(rep, 12 if args.quick else 48, 0.25)
     side_by_side(0.25 if args.quick else 0.5, rep)
+    section6_batch(600 if args.quick else 10000, 30 if args.quick else 60)
     return 0
 
 
