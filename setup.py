@@ -54,8 +54,9 @@ ROS_WHEELS = [
 ]
 # The `sweep` extra: ``ifoadrc sweep`` on a Dask cluster (dask, distributed) and its Parquet results (pyarrow).
 SWEEP_REQUIRES = ["dask>=2024.1", "distributed>=2024.1", "pyarrow>=15"]
-# threadpoolctl: BLAS kernel in the pytest header; the tests also run the sweeps (the sweep extra).
-TEST_REQUIRES = ["pytest", "pytest-timeout", "threadpoolctl"] + SWEEP_REQUIRES
+# threadpoolctl: BLAS kernel in the pytest header; hypothesis: the fuzz suite (test/*/test_fuzz_*.py);
+# the tests also run the sweeps (the sweep extra).
+TEST_REQUIRES = ["pytest", "pytest-timeout", "threadpoolctl", "hypothesis"] + SWEEP_REQUIRES
 # Benchmark-only: the PyPI PMSM simulator that bench/bench_simulation.py compares against and the
 # PyPI ADRC (pyadrc StateSpace) that bench/bench_controllers.py times the IO-ADRC step against.
 BENCH_REQUIRES = ["gym-electric-motor", "gymnasium", "pyadrc"]
