@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["ALGORITHMS", "out_of_range", "check_real", "check_finite", "check_positive", "check_nonneg",
            "check_int", "check_choice", "check_rated_speed", "MESSAGE_LIMIT", "cap_message", "not_allowed",
            "check_writable_dir", "check_writable_file", "number_option", "path_option", "OptionParser",
-           "usage_error"]
+           "usage_error", "MAX_YAML_VALUES", "safe_yaml"]
 
 #: The three ADRC algorithms (observer kinds): IO-ADRC (linear ESO), FO-ADRC (FO-ESO), IFO-ADRC (IFO-ESO).
 ALGORITHMS = ("io", "fo", "ifo")
@@ -490,3 +490,56 @@ class OptionParser(argparse.ArgumentParser):
         if m and m.group(2).startswith(tuple(f"{o}=" for o in m.group(1).split("/"))):
             message = m.group(2)
         self.exit(usage_error(self.prog, message))
+
+
+#: Most values (scalars and containers, an alias counted each time it is used) a YAML document of
+#: the project may hold: every configuration file, protocol, sweep and bag metadata is far smaller.
+MAX_YAML_VALUES = 100_000
+
+
+def safe_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)`` that only ever fails with a one-line ``yaml.YAMLError``.
+
+    Beyond PyYAML's own errors it refuses what would break (or hang) the code reading the
+    document: nesting deeper than the interpreter's recursion limit, an integer of more digits
+    than Python converts, an alias inside the value it names (a cyclic document, on which any
+    recursive walk never ends) and aliases that expand to more than :data:`MAX_YAML_VALUES`
+    values (exponential "billion laughs" documents).
+
+    Parameters
+    ----------
+    text : str
+        The document.
+
+    Returns
+    -------
+    Any
+        The loaded document.
+    """
+    import yaml  # PyYAML is needed only to read files: the numeric core imports without it
+
+    try:
+        doc = yaml.safe_load(text)
+    except RecursionError:
+        raise yaml.YAMLError("the document is nested too deeply") from None
+    except ValueError as exc:  # e.g. an integer longer than sys.get_int_max_str_digits()
+        raise yaml.YAMLError(f"a value cannot be converted: {cap_message(exc, 120)}") from None
+    count, path, stack = 0, set(), [(None, iter((doc,)))]
+    while stack:  # iterative depth-first walk: no recursion, the current path for cycles
+        owner, items = stack[-1]
+        item = next(items, stack)
+        if item is stack:
+            stack.pop()
+            path.discard(id(owner))
+            continue
+        count += 1
+        if count > MAX_YAML_VALUES:
+            raise yaml.YAMLError(f"the document holds more than {MAX_YAML_VALUES} values (aliases expanded)")
+        if isinstance(item, (dict, list)):
+            if id(item) in path:
+                raise yaml.YAMLError("an alias refers to a value that contains it (a cyclic document)")
+            path.add(id(item))
+            stack.append((item, iter(item.items() if isinstance(item, dict) else item)))
+        elif isinstance(item, tuple):  # a (key, value) pair of a mapping
+            stack.append((item, iter(item)))
+    return doc

@@ -15,7 +15,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-from ifoadrc_core.validation import cap_message, not_allowed
+from ifoadrc_core.validation import cap_message, not_allowed, safe_yaml
 
 from .parameters import Spec, by_name, check_value
 from .tables import NODE_SPECS
@@ -197,7 +197,7 @@ def check_param_pairs(option: str, items: Iterable[str], node: str, strict: bool
             raise not_allowed(option, item, "write NAME:=VALUE")
         name, text = (part.strip() for part in item.split(":=", 1))
         try:
-            value = yaml.safe_load(text)
+            value = safe_yaml(text)
         except yaml.YAMLError as exc:
             raise not_allowed(option, item, f"VALUE is not YAML ({cap_message(exc, 80)})") from None
         value, reason = _reason(node, specs, name, value, strict)
@@ -254,7 +254,7 @@ def params_file_values(path: str, node: str) -> dict[str, Any]:
     dict
         ``{name: value}`` (values as rclpy will take them).
     """
-    doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    doc = safe_yaml(Path(path).read_text(encoding="utf-8"))
     specs = by_name(NODE_SPECS[node])
     out: dict[str, Any] = {}
     for key, params in _sections(doc, ""):
@@ -302,7 +302,7 @@ def check_params_file(option: str, path: str, nodes: Iterable[str],
     if not p.is_file():
         raise not_allowed(option, path, "no such file")
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+        doc = safe_yaml(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
         raise not_allowed(option, path, f"not a readable YAML file ({cap_message(exc, 120)})") from None
     try:

@@ -44,7 +44,7 @@ from . import _experiment_compare as C
 from ._experiment_twin import controller_start_values, plant_start_values, twin_run
 from .plant_params import PLANT_SPECS
 
-__all__ = ["main", "compare_rows", "COMPARED"]
+__all__ = ["main", "checked_protocol", "compare_rows", "COMPARED"]
 
 #: Metrics compared between the stack and the twin, with the floor of the relative difference
 #: |a - b| / max(|b|, floor) (per-unit quantities against 1, % against 1 %, times against 1 ms).
@@ -137,6 +137,35 @@ def _comparison_md(cmp: dict[str, Any]) -> str:
     return text
 
 
+def checked_protocol(path: Path, max_runs: int = MAX_RUNS, in_process: bool = False) -> Protocol:
+    """The protocol file ``path`` checked as ``ifoadrc experiment`` does before it starts anything.
+
+    Parameters
+    ----------
+    path : Path
+        The protocol YAML.
+    max_runs : int, optional
+        ``--max-runs``.
+    in_process : bool, optional
+        ``--in-process`` (no plant node: its plant kinds are not checked).
+
+    Returns
+    -------
+    Protocol
+        ``ProtocolError`` (or a ``ValueError`` of a node parameter check): one line.
+    """
+    protocol = load_protocol(path, max_runs=max_runs)
+    problem = _check_plant(protocol, in_process)
+    if problem:
+        raise ProtocolError(problem)
+    if protocol.plant == "pmsm":
+        controller_start_values(protocol)
+        plant_start_values(protocol)
+    for variant in protocol.compare.in_process:
+        controller_start_values(C.variant_protocol(protocol, variant))
+    return protocol
+
+
 def _check_plant(protocol: Protocol, in_process: bool) -> str | None:
     if in_process:
         return None
@@ -183,15 +212,7 @@ def main(argv: list[str]) -> int:
     """
     args = build_parser().parse_args(argv)
     try:
-        protocol = load_protocol(args.protocol, max_runs=args.max_runs)
-        problem = _check_plant(protocol, args.in_process)
-        if problem:
-            raise ProtocolError(problem)
-        if protocol.plant == "pmsm":
-            controller_start_values(protocol)
-            plant_start_values(protocol)
-        for variant in protocol.compare.in_process:
-            controller_start_values(C.variant_protocol(protocol, variant))
+        protocol = checked_protocol(args.protocol, args.max_runs, args.in_process)
     except (ProtocolError, ValueError) as exc:
         print(cap_message(f"ifoadrc experiment: {exc}"), file=sys.stderr)
         return 2

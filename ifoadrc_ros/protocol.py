@@ -49,7 +49,7 @@ from typing import Any, Mapping
 import yaml
 
 from ifoadrc_core.plants import MOTOR_60ST_M00630C
-from ifoadrc_core.validation import ALGORITHMS
+from ifoadrc_core.validation import ALGORITHMS, safe_yaml
 
 __all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "Variant", "CompareSpec", "load_protocol",
            "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS", "MAX_RUNS", "MAX_PROTOCOL_BYTES"]
@@ -518,7 +518,7 @@ def load_protocol(path: Path | str, max_runs: int = MAX_RUNS) -> Protocol:
     except (OSError, UnicodeDecodeError) as exc:
         raise ProtocolError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""

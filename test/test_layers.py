@@ -59,7 +59,7 @@ EXCLUSIVE = {"matplotlib": ("studies",), **{name: ("bags",) for name in BAG_LIBR
 #: its import); every other unit imports at module top.
 LAZY_ALLOWED = {**{u: frozenset() for tier in TIERS for u in tier},
                 "bags": BAG_LIBRARIES, "sweeps": SWEEP_LIBRARIES, "studies": PLOTTING | SWEEP_LIBRARIES,
-                "plants": frozenset({"yaml"}),
+                "plants": frozenset({"yaml"}), "validation": frozenset({"yaml"}),  # PyYAML only to read files
                 "_jit": frozenset({"numba"}),  # numba on the first kernel call only (start-up of nodes without kernels)
                 "ifoadrc_ros": ROS_PACKAGES}
 

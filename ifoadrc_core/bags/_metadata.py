@@ -21,6 +21,7 @@ from typing import Any
 
 import yaml
 
+from ..validation import safe_yaml
 from ._errors import BagError
 
 METADATA_VERSION = 9
@@ -295,7 +296,7 @@ def read_metadata(bag_dir: Path) -> dict[str, Any]:
     if not text.strip():
         raise BagError(f"{path}: file is empty")
     try:
-        metadata = yaml.safe_load(text)
+        metadata = safe_yaml(text)
     except yaml.YAMLError as exc:
         first = " ".join(str(exc).split())
         raise BagError(f"{path}: invalid YAML: {first}") from None
