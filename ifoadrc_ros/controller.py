@@ -45,7 +45,7 @@ from rclpy.task import Future
 
 from . import topics, transport
 from .cdr import JointStateCodec, parse_joint_state
-from .input_guard import InputGuard, bad_values
+from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from ._node_parameters import declare_checked
 from .parameters import candidate
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
@@ -60,6 +60,9 @@ MEASUREMENT_NAMES = PMSM_MEASUREMENT
 _NS = 1_000_000_000
 #: realtime: measurement stamp differences taken before the period check decides (one may be lost)
 PERIOD_SAMPLES = 8
+#: lockstep: the same, two (every measurement arrives; one stray stamp, e.g. a damaged or foreign
+#: message of the plant's layout, must not stop the node)
+LOCKSTEP_PERIOD_SAMPLES = 2
 #: relative difference of the measured and the configured period above which they mismatch
 PERIOD_TOLERANCE = 1e-3
 
@@ -198,8 +201,8 @@ class ControllerNode(Node):
         dec = self._mcodec.decode(data)
         if dec is not None:
             vals = dec[2]
-            total = sum(vals)
-            if total - total == 0.0:  # finite (one sum: the hot path's check)
+            total = sum(vals)  # finite exactly when every value is (the hot path's check), then the range
+            if total - total == 0.0 and max(map(abs, vals)) <= MAX_MAGNITUDE:
                 return dec[0], dec[1], vals, ""
             return dec[0], dec[1], vals, bad_values(self.host.in_names, self.host.in_names, vals)
         try:
@@ -286,9 +289,9 @@ class ControllerNode(Node):
     def _period_mismatch(self, stamp: int) -> bool:
         """Compare the measurement period with ``1/rate_hz`` on the first measurements.
 
-        The period is the smallest stamp difference of consecutive measurements: the first one in
-        lockstep (every measurement arrives), the least of the first :data:`PERIOD_SAMPLES` in
-        realtime (where one may be lost). A period off by more than :data:`PERIOD_TOLERANCE`
+        The period is the smallest stamp difference of consecutive measurements: the least of the
+        first :data:`LOCKSTEP_PERIOD_SAMPLES` in lockstep (every measurement arrives; a single stray
+        stamp does not decide), of the first :data:`PERIOD_SAMPLES` in realtime (where one may be lost). A period off by more than :data:`PERIOD_TOLERANCE`
         (relative) is logged as an ERROR that stops the node with exit code 1 (lockstep; True is
         returned for this and every later measurement, which stay unanswered) or as a warning that
         the ``/diagnostics`` status carries from then on (realtime). Otherwise the check is off
@@ -309,7 +312,7 @@ class ControllerNode(Node):
         diffs = self._period_diffs
         diffs.append(stamp - max(self._last_stamp, self._held[0]))  # a held bad sample was a period too
         lockstep = self._values["timing"] == "lockstep"
-        if not lockstep and len(diffs) < PERIOD_SAMPLES:
+        if len(diffs) < (LOCKSTEP_PERIOD_SAMPLES if lockstep else PERIOD_SAMPLES):
             return False
         measured = min(diffs)
         if abs(measured - self._ts_ns) <= PERIOD_TOLERANCE * self._ts_ns:

@@ -2,7 +2,8 @@
 plant state (no rclpy here).
 
 A sample is bad when its message cannot be parsed, carries other names (or another number of
-values) than the node expects, or holds a value that is not finite. The node drops it, counts it
+values) than the node expects, or holds a value that is not finite or larger in magnitude than
+:data:`MAX_MAGNITUDE` (finite, but it would overflow a controller or plant state to inf/NaN). The node drops it, counts it
 and logs at most one line per :data:`LOG_INTERVAL_S` (with the number suppressed since); the
 controller answers a bad sample that has a new stamp with the last good sample, so a lockstep
 plant never waits for it. After ``max_bad`` consecutive bad samples the node commands its safe
@@ -15,10 +16,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-__all__ = ["LOG_INTERVAL_S", "InputGuard", "Verdict", "bad_values"]
+__all__ = ["LOG_INTERVAL_S", "MAX_MAGNITUDE", "InputGuard", "Verdict", "bad_values"]
 
 #: Shortest interval between two log lines about bad samples (s).
 LOG_INTERVAL_S = 1.0
+#: Largest magnitude of a loop value (measurement or command): no quantity of the loop (rad, r/min,
+#: A, V, the LTI output) comes near it, and a finite 1e299 would overflow the observer's state (the
+#: fuzz suite found it: test/ros/test_fuzz_measurement.py).
+MAX_MAGNITUDE = 1e12
 
 
 def bad_values(expected: Sequence[str], names: Sequence[str], values: Sequence[float]) -> str:
@@ -43,6 +48,8 @@ def bad_values(expected: Sequence[str], names: Sequence[str], values: Sequence[f
     for n, v in zip(expected, values):
         if not math.isfinite(v):
             return f"{n}={v!r} is not finite"
+        if abs(v) > MAX_MAGNITUDE:
+            return f"{n}={v!r} is out of range: |{n}| > {MAX_MAGNITUDE:g}"
     return ""
 
 

@@ -41,7 +41,7 @@ from . import topics, transport
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
-from .input_guard import InputGuard, bad_values
+from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from .parameters import candidate
 from .plant_params import CORE_NAMES, PLANT_SPECS, plant_host, plant_models
 from .timing import PlantPort, PlantTiming, run_periodic
@@ -133,7 +133,7 @@ class PlantNode(Node, PlantPort):
             dec = codec.decode(data)
             if dec is not None:
                 total = sum(dec[2])
-                if total - total != 0.0:  # not finite: never into the plant state
+                if total - total != 0.0 or max(map(abs, dec[2])) > MAX_MAGNITUDE:  # never into the plant state
                     raise ValueError(bad_values(names, names, dec[2]) or "a command value is not finite")
                 return dec[0], dec[1], self.host.command(names, dec[2])
         sec, nsec, _, names, position, _, _ = parse_joint_state(data)

@@ -18,6 +18,7 @@ from typing import BinaryIO
 
 import numpy as np
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Metadata, Schema
 
@@ -25,6 +26,8 @@ from ._errors import BagError
 from ._mcap_writer import CHUNK_HEAD, MAGIC, RECORD_HEAD
 
 _FOOTER_SIZE = 1 + 8 + 20
+#: what parsing a damaged record raises (mcap's EndOfFile is an McapError; UnicodeDecodeError a ValueError)
+RECORD_ERRORS = (ValueError, struct.error, EOFError, McapError)
 _KNOWN_OPCODES = frozenset(range(0x01, 0x10))
 
 
@@ -105,7 +108,7 @@ def read_chunk(f: BinaryIO, ref: ChunkRef, path: Path) -> bytes:
     return raw
 
 
-def _scan_chunk_records(raw: bytes, contents: McapContents) -> dict[int, np.ndarray]:
+def scan_chunk_records(raw: bytes, contents: McapContents) -> dict[int, np.ndarray]:
     """Walk the records inside a chunk; returns its message index, adds schemas/channels."""
     pos, end = 0, len(raw)
     pairs: dict[int, list[int]] = {}
@@ -138,9 +141,10 @@ def parse_message_indexes(region: bytes) -> dict[int, np.ndarray]:
     pos = 0
     while pos + 9 <= len(region):
         opcode, length = RECORD_HEAD.unpack_from(region, pos)
-        if opcode == 0x07:
+        if opcode == 0x07 and pos + 15 <= len(region):
             channel_id, nbytes = struct.unpack_from("<HI", region, pos + 9)
-            pairs = np.frombuffer(region, dtype="<u8", count=nbytes // 8, offset=pos + 15)
+            count = 2 * (min(nbytes, len(region) - pos - 15) // 16)  # a damaged length: the whole pairs there
+            pairs = np.frombuffer(region, dtype="<u8", count=count, offset=pos + 15)
             out[channel_id] = pairs.reshape(-1, 2)
         pos += 9 + length
     return out
@@ -154,7 +158,7 @@ def chunk_index(f: BinaryIO, ref: ChunkRef, raw: bytes | None, path: Path) -> di
             ref.index = parse_message_indexes(f.read(ref.index_length))
         else:
             raw = read_chunk(f, ref, path) if raw is None else raw
-            ref.index = _scan_chunk_records(raw, McapContents(path, 0))
+            ref.index = scan_chunk_records(raw, McapContents(path, 0))
     return ref.index
 
 
@@ -170,8 +174,11 @@ def _read_header(f: BinaryIO, contents: McapContents) -> int:
     if opcode != 0x01 or len(body) != length:
         raise BagError(f"{contents.path}: corrupt: the first record is not an MCAP header")
     stream = ReadDataStream(BytesIO(body))
-    contents.profile = stream.read_prefixed_string()
-    contents.library = stream.read_prefixed_string()
+    try:
+        contents.profile = stream.read_prefixed_string()
+        contents.library = stream.read_prefixed_string()
+    except RECORD_ERRORS as exc:
+        raise BagError(f"{contents.path}: corrupt: the MCAP header record is unreadable ({exc})") from None
     return 17 + length
 
 
@@ -232,9 +239,15 @@ def _open_complete(f: BinaryIO, contents: McapContents) -> bool:
             data_offset=data_offset, crc=crc, index_offset=end,
             index_length=ci.message_index_length,
             channels=frozenset(ci.message_index_offsets) if ci.message_index_length else None))
-    for mi in parsed.metadata_indexes:
-        f.seek(mi.offset + 9)
-        record = Metadata.read(ReadDataStream(BytesIO(f.read(mi.length - 9))))
+    for mi in parsed.metadata_indexes:  # records in the data section: no CRC of their own
+        try:
+            if not 8 < mi.offset < summary_start or not 9 <= mi.length <= summary_start - mi.offset:
+                raise ValueError(f"its index gives offset {mi.offset}, length {mi.length}")
+            f.seek(mi.offset + 9)
+            record = Metadata.read(ReadDataStream(BytesIO(f.read(mi.length - 9))))
+        except RECORD_ERRORS as exc:
+            contents.problems.append(f"metadata record at offset {mi.offset}: unreadable ({exc})")
+            continue
         contents.metadata[record.name] = dict(record.metadata)
     if not contents.chunks and sum(contents.channel_counts.values()):
         return False  # messages outside chunks: only a scan finds them
@@ -286,7 +299,7 @@ def _scan(f: BinaryIO, contents: McapContents, start: int) -> None:
                 last_chunk = _scan_chunk(f, contents, pos, length, body)
             elif opcode == 0x07 and last_chunk is not None and last_chunk.index is not None:
                 pass  # the scan built the chunk's index already
-        except (BagError, ValueError, struct.error, UnicodeDecodeError, EOFError) as exc:
+        except (BagError, *RECORD_ERRORS) as exc:
             contents.problems.append(str(exc) if isinstance(exc, BagError)
                                      else f"record at offset {pos}: {exc}")
             if opcode in (0x03, 0x04):
@@ -313,8 +326,8 @@ def _scan_chunk(f: BinaryIO, contents: McapContents, pos: int, length: int,
                    data_offset=data_offset, crc=crc)
     raw = read_chunk(f, ref, contents.path)
     try:
-        ref.index = _scan_chunk_records(raw, contents)
-    except ValueError as exc:
+        ref.index = scan_chunk_records(raw, contents)
+    except RECORD_ERRORS as exc:
         raise BagError(f"{contents.path}: chunk at offset {pos}: {exc}") from None
     contents.chunks.append(ref)
     return ref

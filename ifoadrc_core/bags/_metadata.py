@@ -117,12 +117,21 @@ def dump_qos_profiles(profiles: list[QosProfile] | tuple[QosProfile, ...]) -> st
     return yaml.safe_dump([p.to_yaml() for p in profiles], sort_keys=False).strip()
 
 
-def parse_qos_profiles(value: Any) -> tuple[QosProfile, ...]:
-    """QoS profiles from a metadata.yaml sequence or a channel-metadata YAML string."""
+def parse_qos_profiles(value: Any, *, tolerant: bool = False) -> tuple[QosProfile, ...]:
+    """QoS profiles from a metadata.yaml sequence or a channel-metadata YAML string.
+
+    ``tolerant``: a malformed entry (a damaged bag's channel metadata) gives no profiles instead
+    of an error; QoS is informative and must not block reading or repairing the messages.
+    """
     if not value:
         return ()
-    items = yaml.safe_load(value) if isinstance(value, str) else value
-    return tuple(QosProfile.from_yaml(item) for item in items or ())
+    try:
+        items = safe_yaml(value) if isinstance(value, str) else value
+        return tuple(QosProfile.from_yaml(item) for item in items or ())
+    except Exception:  # noqa: BLE001 - any shape of damage: YAMLError, KeyError, TypeError, ValueError...
+        if tolerant:
+            return ()
+        raise
 
 
 @dataclass(frozen=True)

@@ -157,10 +157,7 @@ class Bag:
         for name, entries in by_topic.items():
             channel, schema = entries[0]
             meta = channel.metadata
-            try:
-                qos = parse_qos_profiles(meta.get("offered_qos_profiles", ""))
-            except Exception:  # QoS is informative; a malformed entry must not block reading
-                qos = ()
+            qos = parse_qos_profiles(meta.get("offered_qos_profiles", ""), tolerant=True)
             topics[name] = TopicInfo(
                 name=name, msgtype=schema.name,
                 message_count=sum(c.channel_counts.get(ch.id, 0) for ch, _ in entries),

@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ..validation import safe_yaml
 from ._errors import BagError
-from ._mcap_reader import McapContents, chunk_index, open_mcap, read_chunk, verify
+from ._mcap_reader import (RECORD_ERRORS, McapContents, chunk_index, open_mcap, read_chunk, scan_chunk_records,
+                           verify)
 from ._mcap_writer import McapFileWriter
 from ._metadata import (METADATA_FILE, ROOT_KEY, TopicRecord, build_metadata, parse_qos_profiles, read_metadata,
                         write_metadata)
@@ -95,7 +97,7 @@ def _topics(contents: McapContents, channel_map: dict[int, int]) -> list[tuple]:
         if old_id not in channel_map:
             continue
         schema = contents.schemas[channel.schema_id]
-        qos = parse_qos_profiles(channel.metadata.get("offered_qos_profiles", ""))
+        qos = parse_qos_profiles(channel.metadata.get("offered_qos_profiles", ""), tolerant=True)
         out.append((channel.topic, schema.name, channel_map[old_id], qos,
                     channel.metadata.get("topic_type_hash", "")))
     return out
@@ -165,11 +167,14 @@ def _rewrite_metadata(bag_dir: Path, f, contents: McapContents, counts) -> Repai
     rosbag2 = contents.metadata.get("rosbag2", {}).get("serialized_metadata")
     if rosbag2:
         try:
-            saved = yaml.safe_load(rosbag2)
-            custom = {**custom, **(saved.get("custom_data") or {})}
-            distro = saved.get("ros_distro", distro)
+            saved = safe_yaml(rosbag2)
         except yaml.YAMLError:
-            pass
+            saved = None
+        if isinstance(saved, dict):  # a damaged copy of the metadata: ignored
+            extra = saved.get("custom_data")
+            custom = {**custom, **(extra if isinstance(extra, dict) else {})}
+            if isinstance(saved.get("ros_distro"), str):
+                distro = saved["ros_distro"]
     start = min((c.start_ns for c in contents.chunks), default=0)
     end = max((c.end_ns for c in contents.chunks), default=0)
     topics = []
@@ -177,12 +182,34 @@ def _rewrite_metadata(bag_dir: Path, f, contents: McapContents, counts) -> Repai
         topics.append(TopicRecord(
             channel.topic, contents.schemas[channel.schema_id].name,
             contents.channel_counts.get(cid, 0),
-            parse_qos_profiles(channel.metadata.get("offered_qos_profiles", "")),
+            parse_qos_profiles(channel.metadata.get("offered_qos_profiles", ""), tolerant=True),
             channel.metadata.get("topic_type_hash", "")))
     write_metadata(bag_dir, build_metadata(relative_file=contents.path.name, topics=topics,
                                            starting_time_ns=start, duration_ns=end - start,
                                            custom_data=custom, ros_distro=distro))
     return RepairReport(bag_dir, "metadata", counts, len(contents.chunks), (), None)
+
+
+def _message_entries(f, ref, raw: bytes, mcap_path: Path, channel_map, problems: list[str]) -> list[tuple[int, int]]:
+    """``(offset, channel id)`` of the chunk's messages of ``channel_map``, in offset order.
+
+    From the chunk's Message Index records when every entry points at a message record inside
+    ``raw`` (the chunk itself passed its CRC; its index records have none); otherwise from a walk
+    of the chunk's records (a problem is added; a chunk whose records cannot be walked is left out).
+    """
+    index = chunk_index(f, ref, raw, mcap_path)
+    entries = sorted((int(o), cid) for cid, pairs in index.items() if cid in channel_map for o in pairs[:, 1])
+    if all(o + 31 <= len(raw) and raw[o] == 0x05 and o + 9 + int.from_bytes(raw[o + 1:o + 9], "little") <= len(raw)
+           for o, _ in entries):
+        return entries
+    try:
+        index = scan_chunk_records(raw, McapContents(mcap_path, 0))
+    except RECORD_ERRORS as exc:
+        problems.append(f"chunk at offset {ref.offset}: message index does not match the chunk and its records "
+                        f"cannot be walked ({exc}) (chunk left out)")
+        return []
+    problems.append(f"chunk at offset {ref.offset}: message index does not match the chunk (rebuilt from its records)")
+    return sorted((int(o), cid) for cid, pairs in index.items() if cid in channel_map for o in pairs[:, 1])
 
 
 def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
@@ -207,9 +234,7 @@ def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
                 out.add_metadata(name, mapping)
         for ref in contents.chunks:
             raw = read_chunk(f, ref, mcap_path)
-            index = chunk_index(f, ref, raw, mcap_path)
-            entries = sorted((int(o), cid) for cid, pairs in index.items() if cid in channel_map
-                             for o in pairs[:, 1])
+            entries = _message_entries(f, ref, raw, mcap_path, channel_map, contents.problems)
             for offset, cid in entries:
                 length = int(np.frombuffer(raw, "<u8", 1, offset + 1)[0])
                 seq, log, pub = np.frombuffer(raw, "<u4", 1, offset + 11)[0], \

@@ -6,7 +6,7 @@
   fields; ``JointStateCodec`` bytes equal rosbags' bytes and decode back exactly (NaN included).
 * ``JointStateCodec.decode`` on damaged bytes: None or a sample of its own length.
 * ``input_guard.bad_values`` calls a sample good exactly when names match, lengths match and every
-  value is finite.
+  value is finite and at most ``MAX_MAGNITUDE`` in magnitude.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from bag_messages import TS, T
 from fuzz_helpers import fuzz
 from ifoadrc_ros._hosts import PMSM_MEASUREMENT
 from ifoadrc_ros.cdr import ENCAPSULATION, JointStateCodec, parse_joint_state
-from ifoadrc_ros.input_guard import bad_values
+from ifoadrc_ros.input_guard import MAX_MAGNITUDE, bad_values
 
 NAMES = st.lists(st.text(max_size=12), max_size=6)
 DOUBLES = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -113,10 +113,11 @@ def test_codec_decodes_damaged_bytes_to_none_or_its_own_length(values, data):
 
 
 @fuzz(400)
-@given(NAMES, st.lists(DOUBLES, max_size=6), st.sampled_from([PMSM_MEASUREMENT, ("y",)]))
+@given(NAMES, st.lists(DOUBLES | st.sampled_from([1e12, -1e12, 1.0000001e12, 1e300]), max_size=6), st.sampled_from([PMSM_MEASUREMENT, ("y",)]))
 def test_bad_values_is_empty_exactly_for_a_usable_sample(names, values, expected):
     reason = bad_values(expected, names, values)
-    usable = tuple(names) == tuple(expected) and len(values) == len(expected) and all(map(math.isfinite, values))
+    usable = (tuple(names) == tuple(expected) and len(values) == len(expected)
+              and all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in values))
     assert (reason == "") == usable
     assert "\n" not in reason
 

@@ -1,0 +1,134 @@
+"""Fuzzing bag bytes (hypothesis; settings in fuzz_helpers): a recorded bag is damaged (cut,
+bytes overwritten, zeroed, deleted or inserted anywhere in the MCAP file; metadata.yaml cut or
+edited) and given to ``ifoadrc bag check|info|repair`` and ``ifoadrc score``.
+
+Properties: no traceback, every line on stderr is one message of the command (``ifoadrc bag
+VERB: ...`` / ``ifoadrc score: ...``), the exit code is 0 or 1; a repair that succeeds leaves a bag
+``bag check`` passes, with no more messages than the intact one, and no ``.repairing`` or
+``.tmp`` file behind; ``score`` scores the step response up to the damage or says in one line why
+it cannot.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from bag_messages import write_bag
+from cli_helpers import run_cli
+from fuzz_helpers import fuzz
+from scoring_helpers import CONTROLLER, second_order_step, write_stack_bag
+
+TS = 1.0 / 16000.0
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory) -> Path:
+    return write_bag(tmp_path_factory.mktemp("plain") / "run", n=600)
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory) -> Path:
+    t = np.arange(1600) * TS
+    speed = 1000.0 * np.where(t >= 0.01, second_order_step(t - 0.01, 0.5, 90.0), 0.0)
+    ctrl = dict(CONTROLLER, **{"reference.times_s": [0.01], "reference.values_rpm": [1000.0]})
+    return write_stack_bag(tmp_path_factory.mktemp("stack") / "run", speed, controller=ctrl, chunk_size_bytes=4096)
+
+
+def _mcap(bag: Path) -> Path:
+    return next(bag.glob("*.mcap"))
+
+
+@st.composite
+def damage(draw, size: int):
+    """A list of edits of a file of ``size`` bytes (applied in order, clipped to the file)."""
+    ops = []
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["cut", "overwrite", "zero", "delete", "insert"]))
+        at = draw(st.integers(0, size - 1) | st.integers(max(0, size - 64), size - 1) | st.integers(0, 64))
+        ops.append((kind, at, draw(st.binary(min_size=1, max_size=16)), draw(st.integers(1, 600))))
+    return ops
+
+
+def _apply(data: bytes, ops) -> bytes:
+    b = bytearray(data)
+    for kind, at, raw, n in ops:
+        at = min(at, len(b))
+        if kind == "cut":
+            del b[at:]
+        elif kind == "overwrite":
+            b[at:at + len(raw)] = raw
+        elif kind == "zero":
+            b[at:at + n] = bytes(len(b[at:at + n]))
+        elif kind == "delete":
+            del b[at:at + n]
+        else:
+            b[at:at] = raw
+    return bytes(b)
+
+
+def _damaged_copy(src: Path, dest: Path, ops, meta_cut: int | None) -> Path:
+    if dest.exists():
+        shutil.rmtree(dest)
+    shutil.copytree(src, dest)
+    mcap = _mcap(dest)
+    mcap.write_bytes(_apply(mcap.read_bytes(), ops))
+    if meta_cut is not None:
+        meta = dest / "metadata.yaml"
+        meta.write_text(meta.read_text()[:meta_cut])
+    return dest
+
+
+def _clean(r, prefix: str) -> None:
+    assert "Traceback" not in r.stderr, r.stderr
+    assert r.returncode in (0, 1), (r.returncode, r.stderr)
+    for line in r.stderr.splitlines():
+        assert line.startswith(prefix), line
+
+
+def _count(r) -> int:
+    for word in r.stdout.split("OK, ")[1:]:
+        return int(word.split()[0])
+    raise AssertionError(r.stdout)
+
+
+@fuzz(60)
+@given(st.data())
+def test_a_damaged_bag_is_refused_in_one_line_or_repaired(plain, tmp_path_factory, data):
+    size = _mcap(plain).stat().st_size
+    ops = data.draw(damage(size))
+    meta_cut = data.draw(st.none() | st.integers(0, 400))
+    bag = _damaged_copy(plain, tmp_path_factory.getbasetemp() / "fuzz_plain", ops, meta_cut)
+    intact = run_cli(["bag", "check", str(plain)], bag.parent)
+    for verb in ("check", "info"):
+        r = run_cli(["bag", verb, str(bag)], bag.parent)
+        _clean(r, f"ifoadrc bag {verb}: ")
+        if verb == "check" and r.returncode:
+            assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    r = run_cli(["bag", "repair", str(bag)], bag.parent)
+    _clean(r, "ifoadrc bag repair: ")
+    leftovers = [p.name for p in bag.iterdir() if p.name.endswith((".repairing", ".tmp"))]
+    assert not leftovers, leftovers
+    if r.returncode == 0:
+        after = run_cli(["bag", "check", str(bag)], bag.parent)
+        assert after.returncode == 0, (ops, meta_cut, r.stdout, after.stderr)
+        assert _count(after) <= _count(intact)
+
+
+@fuzz(40)
+@given(st.data())
+def test_a_damaged_stack_bag_is_scored_up_to_the_damage_or_refused(stack, tmp_path_factory, data):
+    size = _mcap(stack).stat().st_size
+    ops = data.draw(damage(size))
+    bag = _damaged_copy(stack, tmp_path_factory.getbasetemp() / "fuzz_stack", ops, None)
+    out = bag.parent / "score_out"
+    shutil.rmtree(out, ignore_errors=True)
+    r = run_cli(["score", str(bag), "--out", str(out), "--no-figures"], bag.parent)
+    _clean(r, "ifoadrc score: ")
+    if r.returncode == 0:
+        res = json.loads((out / "results.json").read_text())
+        assert res["table"], r.stdout
