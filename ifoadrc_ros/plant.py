@@ -43,7 +43,7 @@ from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_pri
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from .parameters import candidate
-from .plant_params import CORE_NAMES, PLANT_SPECS, plant_host, plant_models
+from .plant_params import CORE_NAMES, PLANT_SPECS, kind_reason, plant_host, plant_models
 from .timing import PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
@@ -107,6 +107,7 @@ class PlantNode(Node, PlantPort):
     # ------------------------------------------------------------------ parameters
     def _validate(self, params) -> SetParametersResult:
         cand, reason = candidate(self._specs, self._values, params)
+        reason = reason or kind_reason(self._values["plant"], [p.name for p in params])
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         try:

@@ -16,7 +16,7 @@ from ifoadrc_core.plants import PMSMParams, SensorParams
 from ._hosts import LTIPlantHost, PMSMPlantHost
 from .parameters import Spec
 
-__all__ = ["PLANT_SPECS", "CORE_NAMES", "plant_models", "plant_host", "SAFE_COMMANDS"]
+__all__ = ["PLANT_SPECS", "CORE_NAMES", "plant_models", "plant_host", "SAFE_COMMANDS", "kind_reason"]
 
 _M = MOTOR_60ST_M00630C
 _MOTOR = (("rs_ohm", "ohm"), ("ld_H", "H"), ("lq_H", "H"), ("psi_f_Wb", "Wb"), ("j_kg_m2", "kg*m^2"),
@@ -115,3 +115,28 @@ def plant_host(v: Mapping[str, Any]) -> PMSMPlantHost | LTIPlantHost:
     return PMSMPlantHost(motor, sensors, ts, load_torque=float(v["load_torque_N_m"]),
                          computation_delay=bool(v["computation_delay"]),
                          initial_speed_rpm=float(v["initial_speed_rpm"]), integrator=v["integrator"])
+
+
+def kind_reason(plant: str, names) -> str | None:
+    """Why a live set of the parameters ``names`` does not apply to a plant of kind ``plant``.
+
+    ``lti.disturbance`` is the LTI plant's input; the PMSM has no such input and its
+    ``reconfigure`` refuses the keyword, which in a live set would end the node (found by the fuzz
+    suite, test/ros/test_fuzz_params.py).
+
+    Parameters
+    ----------
+    plant : str
+        ``plant`` of the node (``pmsm`` or ``lti``).
+    names : iterable of str
+        Names of the set.
+
+    Returns
+    -------
+    str or None
+        One line naming the parameter and the rule; None when every name applies.
+    """
+    if plant == "pmsm" and "lti.disturbance" in names:
+        return ("lti.disturbance is not allowed: it applies to plant=lti only; this plant is pmsm "
+                "(its load is load_torque_N_m)")
+    return None

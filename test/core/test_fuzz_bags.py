@@ -5,11 +5,12 @@ edited) and given to ``ifoadrc bag check|info|repair`` and ``ifoadrc score``.
 Properties: no traceback, every line on stderr is one message of the command (``ifoadrc bag
 VERB: ...`` / ``ifoadrc score: ...``), the exit code is 0 or 1; a repair that succeeds leaves a bag
 ``bag check`` passes, with no more messages than the intact one, and no ``.repairing`` or
-``.tmp`` file behind; ``score`` scores the step response up to the damage or says in one line why
-it cannot.
+``.tmp`` file behind; ``score`` scores the step response up to the damage (no more samples than
+from the intact bag; each problem one ``ifoadrc score:`` line) or refuses the bag in one line.
 """
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 from pathlib import Path
@@ -96,7 +97,7 @@ def _count(r) -> int:
     raise AssertionError(r.stdout)
 
 
-@fuzz(60)
+@fuzz(80)
 @given(st.data())
 def test_a_damaged_bag_is_refused_in_one_line_or_repaired(plain, tmp_path_factory, data):
     size = _mcap(plain).stat().st_size
@@ -119,9 +120,9 @@ def test_a_damaged_bag_is_refused_in_one_line_or_repaired(plain, tmp_path_factor
         assert _count(after) <= _count(intact)
 
 
-@fuzz(40)
+@fuzz(60)
 @given(st.data())
-def test_a_damaged_stack_bag_is_scored_up_to_the_damage_or_refused(stack, tmp_path_factory, data):
+def test_a_damaged_stack_bag_is_scored_up_to_the_damage_or_refused(stack, intact_samples, tmp_path_factory, data):
     size = _mcap(stack).stat().st_size
     ops = data.draw(damage(size))
     bag = _damaged_copy(stack, tmp_path_factory.getbasetemp() / "fuzz_stack", ops, None)
@@ -129,6 +130,20 @@ def test_a_damaged_stack_bag_is_scored_up_to_the_damage_or_refused(stack, tmp_pa
     shutil.rmtree(out, ignore_errors=True)
     r = run_cli(["score", str(bag), "--out", str(out), "--no-figures"], bag.parent)
     _clean(r, "ifoadrc score: ")
-    if r.returncode == 0:
-        res = json.loads((out / "results.json").read_text())
-        assert res["table"], r.stdout
+    if not (out / "results.json").exists():  # refused: one line
+        assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        return
+    rows = json.loads((out / "results.json").read_text())["table"]
+    assert r.returncode == 1 or rows, r.stdout  # a clean exit scored the step
+    assert all(row["samples"] <= intact_samples(stack) for row in rows)
+
+
+@pytest.fixture(scope="module")
+def intact_samples(tmp_path_factory):
+    """Samples of the step response scored from the intact stack bag."""
+    def samples(bag: Path) -> int:
+        out = tmp_path_factory.mktemp("intact")
+        assert run_cli(["score", str(bag), "--out", str(out), "--no-figures"], out).returncode == 0
+        (row,) = json.loads((out / "results.json").read_text())["table"]
+        return row["samples"]
+    return functools.lru_cache(samples)
