@@ -218,15 +218,17 @@ class ControllerNode(Node):
 
     def _on_bad(self, sec: int | None, nsec: int, vals: tuple[float, ...], reason: str) -> None:
         """A bad measurement: dropped and counted. One of the plant's layout with a value that is
-        not finite and a new stamp is answered with the last good sample (the safe output once
-        ``measurement.max_bad_samples`` follow each other), so a lockstep plant goes on; any
+        not finite (or above ``input_guard.MAX_MAGNITUDE``) and a new stamp is answered with the last
+        good sample (the safe output once ``measurement.max_bad_samples`` follow each other), so a
+        lockstep plant goes on; any
         other (unreadable, other names or lengths: not this plant's) gets no answer."""
         verdict = self._guard.bad(reason)
         if verdict.log and verdict.safe:  # rclpy: one severity per call site
             self.get_logger().error(verdict.log)
         elif verdict.log:
             self.get_logger().warning(verdict.log)
-        if sec is None or self._last_good is None or len(vals) != len(self._last_good) or "not finite" not in reason:
+        if (sec is None or self._last_good is None or len(vals) != len(self._last_good)
+                or not any(m in reason for m in ("not finite", "out of range"))):  # bad_values' value reasons
             return
         stamp = sec * _NS + nsec
         if stamp == self._held[0]:  # retransmitted: same answer
@@ -310,7 +312,9 @@ class ControllerNode(Node):
         if self._stop.done():  # refused already: answer nothing until the node is gone
             return True
         diffs = self._period_diffs
-        diffs.append(stamp - max(self._last_stamp, self._held[0]))  # a held bad sample was a period too
+        diff = stamp - max(self._last_stamp, self._held[0])  # a held bad sample was a period too
+        if diff > 0:  # 0: the stamp of a held bad sample again, no period
+            diffs.append(diff)
         lockstep = self._values["timing"] == "lockstep"
         if len(diffs) < (LOCKSTEP_PERIOD_SAMPLES if lockstep else PERIOD_SAMPLES):
             return False

@@ -147,3 +147,41 @@ def intact_samples(tmp_path_factory):
         (row,) = json.loads((out / "results.json").read_text())["table"]
         return row["samples"]
     return functools.lru_cache(samples)
+
+
+def _summary(bag: Path):
+    from mcap.reader import make_reader
+
+    with open(_mcap(bag), "rb") as f:
+        return make_reader(f).get_summary()
+
+
+def test_found_by_fuzzing_a_message_index_pointing_outside_its_chunk_is_rebuilt(plain, tmp_path):
+    """The Message Index records carry no CRC: one offset pointing past its chunk made ``bag repair``
+    fail with a numpy traceback; now the chunk's own records are walked and every message kept."""
+    bag = _damaged_copy(plain, tmp_path / "index", [], None)
+    ci = _summary(bag).chunk_indexes[1]
+    at = min(ci.message_index_offsets.values()) + 9 + 2 + 4 + 8  # first (log time, offset) pair: the offset
+    data = bytearray(_mcap(bag).read_bytes())
+    data[at:at + 8] = (10**9).to_bytes(8, "little")
+    _mcap(bag).write_bytes(bytes(data))
+    r = run_cli(["bag", "repair", str(bag)], tmp_path)
+    _clean(r, "ifoadrc bag repair: ")
+    assert r.returncode == 0, r.stderr
+    after, intact = run_cli(["bag", "check", str(bag)], tmp_path), run_cli(["bag", "check", str(plain)], tmp_path)
+    assert after.returncode == 0 and _count(after) == _count(intact), after.stdout + after.stderr
+
+
+def test_found_by_fuzzing_an_unreadable_metadata_record_is_one_line(plain, tmp_path):
+    """A metadata record (data section, no CRC of its own) that is not UTF-8 raised
+    UnicodeDecodeError out of ``bag check``; now it is a problem of the bag, reported in one line."""
+    bag = _damaged_copy(plain, tmp_path / "meta", [], None)
+    mi = _summary(bag).metadata_indexes[0]
+    data = bytearray(_mcap(bag).read_bytes())
+    data[mi.offset + 9 + 4:mi.offset + 9 + 6] = b"\xff\xfe"  # inside the record's name
+    _mcap(bag).write_bytes(bytes(data))
+    r = run_cli(["bag", "check", str(bag)], tmp_path)
+    _clean(r, "ifoadrc bag check: ")
+    assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert run_cli(["bag", "repair", str(bag)], tmp_path).returncode == 0
+    assert run_cli(["bag", "check", str(bag)], tmp_path).returncode == 0

@@ -123,3 +123,31 @@ def test_no_measurement_sequence_stops_the_pmsm_controller_or_makes_it_nan(rclpy
 @given(st.lists(message(1), min_size=1, max_size=25))
 def test_no_measurement_sequence_stops_the_lti_controller_or_makes_it_nan(rclpy_ready, msgs):
     _run("lti", msgs)
+
+
+def test_found_by_fuzzing_a_huge_finite_value_is_dropped_and_a_stray_stamp_does_not_stop(rclpy_ready):
+    """Two inputs the fuzzing found: y = 1.5e299 (finite) overflowed the LTI observer to inf/NaN; a
+    message of the plant's layout with a damaged stamp (1 s ahead) among the first measurements
+    stopped a lockstep controller as a period mismatch."""
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+
+    from ifoadrc_ros.cdr import JointStateCodec, parse_joint_state
+    from ifoadrc_ros.controller import ControllerNode
+
+    node = ControllerNode(Future(), parameter_overrides=[Parameter("plant", value="lti"),
+                                                        Parameter("rate_hz", value=8000.0)])
+    replies: list[bytes] = []
+    node._send_cmd = replies.append
+    codec, ts_ns = JointStateCodec(("y",), "lti"), 125_000
+    try:
+        node._on_measurement(codec.encode(0, 10 * ts_ns, (0.2,)))
+        node._on_measurement(codec.encode(1, 11 * ts_ns, (0.2,)))  # stray: 1 s ahead
+        node._on_measurement(codec.encode(0, 11 * ts_ns, (0.2,)))  # the plant again (time went back)
+        node._on_measurement(codec.encode(0, 12 * ts_ns, (1.5e299,)))
+        node._on_measurement(codec.encode(0, 13 * ts_ns, (0.2,)))
+        assert not node._stop.done() and _finite_state(node)
+        assert node._guard.total == 1 and "out of range" in node._guard.last_reason
+        assert all(math.isfinite(parse_joint_state(r)[4][0]) for r in replies) and len(replies) == 5
+    finally:
+        node.destroy_node()

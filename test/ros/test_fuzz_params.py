@@ -160,3 +160,14 @@ def test_a_controller_parameter_set_is_applied_or_refused_leaving_the_old_values
 @given(parameter_sets(PLANT_SPECS))
 def test_a_plant_parameter_set_is_applied_or_refused_leaving_the_old_values(plant, params):
     _check_set(plant, params, _plant_state)
+
+
+def test_found_by_fuzzing_lti_disturbance_on_a_pmsm_plant_is_refused(plant):
+    """``lti.disturbance`` set live on a PMSM plant raised out of the post-set callback (the PMSM has
+    no such input): through the parameter service it would end the node. Now refused in one line."""
+    from rclpy.parameter import Parameter
+
+    res = plant.set_parameters_atomically([Parameter("lti.disturbance", value=0.5)])
+    assert not res.successful and res.reason.startswith("lti.disturbance is not allowed: it applies to plant=lti")
+    assert plant.get_parameter("lti.disturbance").value == 0.0
+    assert plant.set_parameters_atomically([Parameter("load_torque_N_m", value=0.1)]).successful
