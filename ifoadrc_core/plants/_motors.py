@@ -36,7 +36,7 @@ import math
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
-from ..validation import check_positive
+from ..validation import cap_message, check_positive, safe_yaml
 from ._pmsm_types import PMSMParams
 
 __all__ = [
@@ -205,7 +205,10 @@ def load_motor_yaml(path: str | Path, base: PMSMParams = MOTOR_60ST_M00630C) -> 
     """
     import yaml  # PyYAML is needed only to read motor files: the numeric core imports without it
 
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    try:
+        data = safe_yaml(Path(path).read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"motor file {path}: not valid YAML: {cap_message(exc, 160)}") from None
     if not isinstance(data, dict):
         raise ValueError(f"motor file {path}: expected a mapping, got {type(data).__name__}")
     data = data.get("motor", data)

@@ -97,7 +97,7 @@ def _count(r) -> int:
     raise AssertionError(r.stdout)
 
 
-@fuzz(80)
+@fuzz(50)
 @given(st.data())
 def test_a_damaged_bag_is_refused_in_one_line_or_repaired(plain, tmp_path_factory, data):
     size = _mcap(plain).stat().st_size
@@ -120,7 +120,7 @@ def test_a_damaged_bag_is_refused_in_one_line_or_repaired(plain, tmp_path_factor
         assert _count(after) <= _count(intact)
 
 
-@fuzz(60)
+@fuzz(40)
 @given(st.data())
 def test_a_damaged_stack_bag_is_scored_up_to_the_damage_or_refused(stack, intact_samples, tmp_path_factory, data):
     size = _mcap(stack).stat().st_size

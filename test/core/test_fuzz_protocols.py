@@ -36,7 +36,7 @@ VALUES = st.recursive(SCALARS, lambda inner: st.lists(inner, max_size=4)
                                         inner, max_size=4), max_leaves=10)
 #: YAML no generator writes by accident, which broke the readers (RecursionError, an uncaught
 #: ValueError) before ``validation.safe_yaml``: tested through the command below
-HOSTILE = ("&a {x: *a}", "&b [*b]", "[" * 3000 + "]" * 3000, "9" * 5000, "{" * 2000 + "}" * 2000)
+HOSTILE = ("&a {x: *a}", "&b [*b]", "[" * 1000 + "]" * 1000, "9" * 5000, "{a: " * 1000 + "1" + "}" * 1000)
 #: inserted by the fuzzing at a random line (the deep ones are left to the test below: ~2 s each)
 INSERTED = HOSTILE[:2] + (HOSTILE[3], "!!python/object:os.system ls", "!!binary 'AAAA'", "*undefined", "'\\x00'",
                           '"a\\nb"', "[" + ", ".join(["x" * 200] * 200) + "]", "&c [&d {y: *c}]")

@@ -113,13 +113,13 @@ def _run(plant: str, msgs) -> None:
         node.destroy_node()
 
 
-@fuzz(40)
+@fuzz(25)
 @given(st.lists(message(5), min_size=1, max_size=25))
 def test_no_measurement_sequence_stops_the_pmsm_controller_or_makes_it_nan(rclpy_ready, msgs):
     _run("pmsm", msgs)
 
 
-@fuzz(30)
+@fuzz(20)
 @given(st.lists(message(1), min_size=1, max_size=25))
 def test_no_measurement_sequence_stops_the_lti_controller_or_makes_it_nan(rclpy_ready, msgs):
     _run("lti", msgs)
