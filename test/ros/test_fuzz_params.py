@@ -20,6 +20,8 @@ import pytest
 from hypothesis import assume, event, given, note, strategies as st
 
 from fuzz_helpers import fuzz
+from ifoadrc_ros.controller_params import CONTROLLER_SPECS
+from ifoadrc_ros.plant_params import PLANT_SPECS
 
 pytest.importorskip("rclpy")
 
@@ -143,11 +145,8 @@ def _controller_state(node):
 
 
 def _plant_state(node):
-    return repr(node.host.model.params) if hasattr(node.host.model, "params") else repr(node.host)
-
-
-from ifoadrc_ros.controller_params import CONTROLLER_SPECS  # noqa: E402  (rclpy-free tables)
-from ifoadrc_ros.plant_params import PLANT_SPECS  # noqa: E402
+    m = node.host.model
+    return m.params, m.sensors, m.load_torque_at(m.t_s), dict(node.timing._pending)
 
 
 @fuzz(150)
