@@ -5,7 +5,7 @@ parameter services call).
 Values: in range, out of range, not finite, of another type (an int for a string, a string for a
 number, lists), huge integers. Properties: no exception leaves the call (rclpy's parameter
 service would pass it up and end the node); a refused set has a one-line reason naming a
-parameter of the set (or its core field: ``rs_ohm`` for ``motor.rs_ohm``, ``values`` for
+parameter (of the set, or one checked with it; or its core field: ``rs_ohm`` for ``motor.rs_ohm``, ``values`` for
 ``reference.values_rpm``) and leaves every value, the configuration and the hosted controller or plant
 as they were; an accepted set is what the node now holds.
 
@@ -110,7 +110,8 @@ def _check_set(node, params, state) -> None:
         return
     assert isinstance(res.reason, str) and res.reason and "\n" not in res.reason, res.reason
     assert "Traceback" not in res.reason
-    assert any(n.rsplit(".", 1)[-1].split("_")[0] in res.reason for n in names) or "stability" in res.reason or res.reason in RCLPY_REASONS \
+    # the set's parameters, or one it is checked together with (gamma=0.01 accepted under io, then refused for fo)
+    assert any(n.rsplit(".", 1)[-1].split("_")[0] in res.reason for n in list(names) + list(node._specs)) or "stability" in res.reason or res.reason in RCLPY_REASONS \
         or res.reason.startswith(RCLPY_REASONS), res.reason
     after = {n: node.get_parameter(n).value for n in node._specs}
     assert all(_same(before[n], after[n]) for n in before), [n for n in before if not _same(before[n], after[n])]
