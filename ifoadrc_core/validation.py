@@ -269,7 +269,8 @@ MESSAGE_LIMIT = 300
 
 
 def cap_message(text: str, limit: int = MESSAGE_LIMIT) -> str:
-    """``text`` on one line (line breaks become spaces), at most ``limit`` characters.
+    """``text`` on one line (every line boundary ``str.splitlines`` knows becomes a space, other
+    non-printable characters are escaped, e.g. ``\\x00``), at most ``limit`` characters.
 
     Parameters
     ----------
@@ -282,7 +283,9 @@ def cap_message(text: str, limit: int = MESSAGE_LIMIT) -> str:
     -------
     str
     """
-    line = " ".join(str(text).split("\n")).replace("\r", " ")
+    line = " ".join(str(text).splitlines())
+    if not line.isprintable():  # damaged bytes quoted in a message: NUL, escapes, ...
+        line = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in line)
     return line if len(line) <= limit else line[:limit - 1] + "…"
 
 

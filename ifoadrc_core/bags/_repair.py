@@ -22,6 +22,7 @@ from ._errors import BagError
 from ._mcap_reader import (RECORD_ERRORS, McapContents, chunk_index, open_mcap, read_chunk, scan_chunk_records,
                            verify)
 from ._mcap_writer import McapFileWriter
+from ._msgdefs import typestore_for
 from ._metadata import (METADATA_FILE, ROOT_KEY, TopicRecord, build_metadata, parse_qos_profiles, read_metadata,
                         write_metadata)
 from ._writer import RECORDING_METADATA, finish_bag
@@ -212,6 +213,28 @@ def _message_entries(f, ref, raw: bytes, mcap_path: Path, channel_map, problems:
     return sorted((int(o), cid) for cid, pairs in index.items() if cid in channel_map for o in pairs[:, 1])
 
 
+def _decoder(contents: McapContents):
+    """``decodes(channel id, cdr bytes) -> bool`` with a type store of the bag's own schemas; a
+    channel whose schema does not parse keeps its messages undecided (True): ``bag check``
+    reports such a schema in one line."""
+    channels = {cid: c for cid, c in contents.channels.items() if c.schema_id in contents.schemas}
+    try:
+        store = typestore_for({contents.schemas[c.schema_id].name: contents.schemas[c.schema_id].data.decode()
+                               for c in channels.values()})
+    except Exception:  # rosbags' parse errors, undecodable schema text
+        return lambda cid, data: True
+    names = {cid: contents.schemas[c.schema_id].name for cid, c in channels.items()}
+
+    def decodes(cid: int, data: bytes) -> bool:
+        try:
+            store.deserialize_cdr(data, names[cid])
+            return True
+        except Exception:  # rosbags raises several types on malformed CDR
+            return False
+
+    return decodes
+
+
 def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
              backup: bool) -> RepairReport:
     tmp = mcap_path.with_name(mcap_path.name + ".repairing")
@@ -232,6 +255,8 @@ def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
         for name, mapping in contents.metadata.items():
             if name != "rosbag2":
                 out.add_metadata(name, mapping)
+        decodes = _decoder(contents)
+        undecodable = 0
         for ref in contents.chunks:
             raw = read_chunk(f, ref, mcap_path)
             entries = _message_entries(f, ref, raw, mcap_path, channel_map, contents.problems)
@@ -240,9 +265,14 @@ def _rebuild(bag_dir: Path, mcap_path: Path, f, contents: McapContents,
                 seq, log, pub = np.frombuffer(raw, "<u4", 1, offset + 11)[0], \
                     np.frombuffer(raw, "<u8", 1, offset + 15)[0], \
                     np.frombuffer(raw, "<u8", 1, offset + 23)[0]
-                out.write(channel_map[cid], int(log), raw[offset + 31:offset + 9 + length],
-                          int(pub), int(seq))
+                data = raw[offset + 31:offset + 9 + length]
+                if not decodes(cid, data):  # damaged inside a chunk without CRC: not copied
+                    undecodable += 1
+                    continue
+                out.write(channel_map[cid], int(log), data, int(pub), int(seq))
             out.flush()
+        if undecodable:
+            contents.problems.append(f"{undecodable} messages that do not decode left out")
         custom, distro = _custom_data(contents)
         custom["repaired"] = (f"recovered {len(contents.chunks)} complete chunks; "
                               f"{'; '.join(contents.problems) or 'no damage found'}")

@@ -25,7 +25,7 @@ from typing import Any, Sequence
 from ..bags import BagError
 from ..metrics import FLUCTUATION_COLUMNS, STEP_COLUMNS, Column, render_csv, render_markdown
 from ..scoring import Scores, ScoringError, run_from_bag, score_run
-from ..validation import OptionParser, path_option
+from ..validation import OptionParser, cap_message, path_option
 from ._common import LABEL, json_ready, pyplot
 
 __all__ = ["main", "write_outputs", "markdown_tables", "score_bags", "results_dict", "annotate_rows",
@@ -278,7 +278,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--no-figures", action="store_true", help="do not write the PNG step responses")
     args = ap.parse_args(argv)
     scores, failures = score_bags(args.bags, args.namespace,
-                                  report=lambda msg: print(f"ifoadrc score: {msg}", file=sys.stderr))
+                                  report=lambda msg: print(cap_message(f"ifoadrc score: {msg}"), file=sys.stderr))
     if scores.runs:
         print(markdown_tables(scores, f"Step responses ({len(scores.scored)} scored, "
                                       f"{len(scores.runs)} bag(s))"))
