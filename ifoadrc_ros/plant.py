@@ -43,7 +43,7 @@ from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_pri
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from .parameters import candidate
-from .plant_params import CORE_NAMES, PLANT_SPECS, kind_reason, plant_host, plant_models
+from .plant_params import CORE_NAMES, PLANT_SPECS, kind_reason, plant_host
 from .timing import EXIT_TIMEOUT, PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
@@ -117,9 +117,13 @@ class PlantNode(Node, PlantPort):
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         try:
-            plant_models(cand)
+            plant_host(cand)  # the models and the integrator tables, as the accepted set would build them
         except ValueError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
+        except ArithmeticError as exc:  # admissible values whose model overflows (e.g. L = 1e-308 H)
+            names = ", ".join(f"{p.name}={p.value!r}" for p in params)
+            return SetParametersResult(successful=False, reason=f"{names} is not allowed: the plant model cannot "
+                                                                f"be built with it ({exc})")
         return SetParametersResult(successful=True)
 
     def _accept(self, params) -> None:

@@ -105,6 +105,8 @@ def _check_set(node, params, state) -> None:
           "refused by the node")
     if res.successful:
         for p in params:
+            if p.name == "fault.clear":  # an action: the node clears the fault and sets it back to false
+                continue
             assert _same(node._values[p.name], float(p.value) if isinstance(p.value, int) and
                          node._specs[p.name].kind == "float" else p.value), p.name
         return

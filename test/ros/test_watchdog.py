@@ -95,7 +95,8 @@ def _command(reply: bytes) -> tuple[float, ...]:
 
 def test_divergent_speed_trips_the_fault_and_clear_resumes(rclpy_ready):
     """The issue's load of 10,000 N m: the speed runs away (1e122, then NaN); here the runaway
-    measurement itself: the first sample beyond the envelope trips, the command is zero from then
+    measurement itself (1e6 r/min: beyond the envelope, below input_guard.MAX_MAGNITUDE, above
+    which a sample is a bad message held by the guard): the first sample beyond the envelope trips, the command is zero from then
     on, the status is ERROR, the exit code 4; fault.clear resets the controller and control resumes."""
     from rclpy.parameter import Parameter
 
@@ -105,9 +106,9 @@ def test_divergent_speed_trips_the_fault_and_clear_resumes(rclpy_ready):
     try:
         node._on_measurement(_measurement(1, (0.0, 100.0, 100.0, 0.0, 0.5)))
         assert _command(replies[-1]) != (0.0, 0.0) and node.exit_code == 0
-        node._on_measurement(_measurement(2, (0.0, 1e122, 1e122, 0.0, 0.5)))
+        node._on_measurement(_measurement(2, (0.0, 1e6, 1e6, 0.0, 0.5)))
         assert _command(replies[-1]) == (0.0, 0.0)
-        assert len(errors) == 1 and errors[0].startswith("watchdog fault: speed 1e+122 r/min is outside the envelope")
+        assert len(errors) == 1 and errors[0].startswith("watchdog fault: speed 1e+06 r/min is outside the envelope")
         assert "fault.clear true" in errors[0]
         tick = node.host.tick
         for k in range(3, 8):  # latched, state frozen, one line only
@@ -118,7 +119,7 @@ def test_divergent_speed_trips_the_fault_and_clear_resumes(rclpy_ready):
         node._diag_pub.publish = captured.append
         node._publish_diagnostics()
         servo = next(s for s in captured[-1].status if s.name.endswith("controller: servo"))
-        assert servo.level == servo.ERROR and servo.message.startswith("watchdog fault: speed 1e+122")
+        assert servo.level == servo.ERROR and servo.message.startswith("watchdog fault: speed 1e+06")
         assert node.set_parameters([Parameter("fault.clear", value=True)])[0].successful
         assert node._watchdog.fault == "" and node.host.tick == 0  # reset
         node._on_measurement(_measurement(8, (0.0, 100.0, 100.0, 0.0, 0.5)))
