@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["ALGORITHMS", "out_of_range", "check_real", "check_finite", "check_positive", "check_nonneg",
            "check_int", "check_choice", "check_rated_speed", "MESSAGE_LIMIT", "cap_message", "not_allowed",
            "check_writable_dir", "check_writable_file", "number_option", "path_option", "OptionParser",
-           "usage_error", "MAX_YAML_VALUES", "safe_yaml"]
+           "usage_error", "MAX_YAML_VALUES", "safe_yaml", "read_yaml_file"]
 
 #: The three ADRC algorithms (observer kinds): IO-ADRC (linear ESO), FO-ADRC (FO-ESO), IFO-ADRC (IFO-ESO).
 ALGORITHMS = ("io", "fo", "ifo")
@@ -545,4 +545,50 @@ def safe_yaml(text: str) -> Any:
             stack.append((item, iter(item.items() if isinstance(item, dict) else item)))
         elif isinstance(item, tuple):  # a (key, value) pair of a mapping
             stack.append((item, iter(item)))
+    return doc
+
+
+def read_yaml_file(path, kind: str, error: type[Exception], needs: str, max_bytes: int | None = None) -> Any:
+    """The document of a YAML file of the user's (a protocol, a sweep), every failure one line.
+
+    Parameters
+    ----------
+    path : Path or str
+        The file.
+    kind : str
+        What the file is, for the messages (``"protocol"``).
+    error : type
+        The exception raised (``ProtocolError``); its message names the file.
+    needs : str
+        What a file of this kind needs, for the message about an empty file.
+    max_bytes : int, optional
+        Larger files are refused before they are parsed.
+
+    Returns
+    -------
+    Any
+        The loaded document (never None).
+    """
+    import yaml  # as in safe_yaml
+
+    p = Path(path)
+    try:
+        if max_bytes is not None and p.is_file() and p.stat().st_size > max_bytes:
+            raise error(f"{p}: {p.stat().st_size} bytes is more than a {kind} file may have ({max_bytes} bytes)")
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise error(f"{p}: is a directory, not a {kind} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    try:
+        doc = safe_yaml(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise error(f"{p}: not valid YAML{where}: {problem}") from None
+    if doc is None:
+        raise error(f"{p}: the file is empty: a {kind} needs {needs}")
     return doc

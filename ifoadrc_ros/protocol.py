@@ -46,10 +46,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from ifoadrc_core.plants import MOTOR_60ST_M00630C
-from ifoadrc_core.validation import ALGORITHMS, safe_yaml
+from ifoadrc_core.validation import ALGORITHMS, read_yaml_file
 
 __all__ = ["Protocol", "ProtocolError", "ProfileSpec", "TimedValue", "RunSpec", "Variant", "CompareSpec", "load_protocol",
            "parse_protocol", "PLANTS", "ALGORITHMS", "DEFAULT_GAINS", "MAX_RUNS", "MAX_PROTOCOL_BYTES"]
@@ -506,25 +504,6 @@ def load_protocol(path: Path | str, max_runs: int = MAX_RUNS) -> Protocol:
         Missing, unreadable, empty or invalid file: one line naming the file.
     """
     p = Path(path)
-    try:
-        if p.is_file() and p.stat().st_size > MAX_PROTOCOL_BYTES:
-            raise ProtocolError(f"{p}: {p.stat().st_size} bytes is more than a protocol file may have "
-                                f"({MAX_PROTOCOL_BYTES} bytes)")
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProtocolError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise ProtocolError(f"{p}: is a directory, not a protocol file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ProtocolError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    try:
-        doc = safe_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ProtocolError(f"{p}: not valid YAML{where}: {problem}") from None
-    if doc is None:
-        raise ProtocolError(f"{p}: the file is empty: a protocol needs at least algorithms, gain_scales, "
-                            "duration_s and reference")
+    doc = read_yaml_file(p, "protocol", ProtocolError, "at least algorithms, gain_scales, duration_s and reference",
+                         MAX_PROTOCOL_BYTES)
     return parse_protocol(doc, str(p), max_runs)

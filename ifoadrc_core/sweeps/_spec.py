@@ -36,7 +36,7 @@ import yaml
 
 from ..plants import MOTOR_60ST_M00630C, PMSMParams, load_motor_yaml
 from ..presets import SECTION5
-from ..validation import ALGORITHMS, cap_message, safe_yaml
+from ..validation import ALGORITHMS, cap_message, read_yaml_file
 
 __all__ = ["SweepSpecError", "Axis", "RunSettings", "Requirement", "SweepSpec", "parse_sweep", "load_sweep",
            "AXES", "PRESETS", "DISCRETIZATIONS", "MAX_SCENARIOS"]
@@ -436,20 +436,5 @@ def load_sweep(path: Path | str, max_scenarios: int = MAX_SCENARIOS) -> SweepSpe
         Missing, unreadable, empty or invalid file: one line naming the file.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepSpecError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise SweepSpecError(f"{p}: is a directory, not a sweep file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SweepSpecError(f"{p}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    try:
-        doc = safe_yaml(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        raise SweepSpecError(f"{p}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
-    if doc is None:
-        raise SweepSpecError(f"{p}: the file is empty: a sweep needs preset, algorithms, run and axes")
+    doc = read_yaml_file(p, "sweep", SweepSpecError, "preset, algorithms, run and axes")
     return parse_sweep(doc, str(p), p.parent, max_scenarios)
