@@ -77,7 +77,7 @@ console_scripts = ["ifoadrc = ifoadrc_ros.cli:main"]
 data_files = [
     ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
     ("share/" + PACKAGE, ["package.xml"]),
-    ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml"))),
+    ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.xml"))),
     ("share/" + PACKAGE + "/launch", sorted(glob("launch/*.py"))),
 ]
 if SYSTEM_ROS:

@@ -111,6 +111,7 @@ class PlantTiming:
         self._measured = False
         self._sent_at = self._last_answer = clock()
         self._retries = 0
+        self._timed_out = False  # lockstep: the last step applied the safe command
         self._matched_at: float | None = None
         self._latest = None  # realtime: (stamp or None after a timeout, command)
         self._fires: deque[float] = deque(maxlen=100000)
@@ -181,6 +182,10 @@ class PlantTiming:
         if not self.waiting or stamp != self.stamp:
             self.counts["stale_commands"] += 1
             return
+        if self._timed_out:
+            self._timed_out = False
+            self.port.log("info", f"command for t = {self.host.t_s:.6f} s received: the loop resumed "
+                                  f"(timeouts so far {self.counts['timeouts']})")
         self._advance(command)
 
     def bad_command(self) -> None:
@@ -265,6 +270,8 @@ class PlantTiming:
                     return
                 self.started = True
                 self._last_answer = now
+                self.port.log("info", f"started at tick {self.host.tick} (t = {self.host.t_s:.6f} s): "
+                                      f"subscribers matched, {self.values['timing']}")
                 if self.realtime and self.values["realtime.clock"] == "thread":
                     self.port.start_realtime()
                 if self._hold_tick == 0:
@@ -298,6 +305,7 @@ class PlantTiming:
         if self.realtime:
             self._latest = (None, self.safe_command())
             return
+        self._timed_out = True
         if then == "stop":
             self.waiting = False
             self.host.step(self.safe_command())

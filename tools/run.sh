@@ -25,7 +25,7 @@ stamp="$venv/.ifoadrc-installed"
 # The editable install copies its data files (ament index marker, package.xml, config/, launch/,
 # the lib/ifoadrc_ros launchers from tools/ros2run/) into the prefix: reinstall when one changes.
 want="$( { ls tools/ros2run config launch resource 2>/dev/null || true; cat setup.py setup.cfg constraints.txt package.xml \
-  tools/ros2run/* resource/* config/*.yaml launch/*.py 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
+  tools/ros2run/* resource/* config/*.yaml config/*.xml launch/*.py 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing ifoadrc and pinned dependencies into $venv ..." >&2
   "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools==84.2.1" >&2

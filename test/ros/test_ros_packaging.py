@@ -56,7 +56,7 @@ def test_ament_index_finds_the_pip_prefix(monkeypatch):
     assert Path(ament.get_package_prefix("ifoadrc_ros")) == PREFIX, REINSTALL
     share = Path(ament.get_package_share_directory("ifoadrc_ros"))
     assert (share / "package.xml").read_text() == (ROOT / "package.xml").read_text(), REINSTALL
-    for f in (ROOT / "config").glob("*.yaml"):
+    for f in [*(ROOT / "config").glob("*.yaml"), *(ROOT / "config").glob("*.xml")]:
         assert (share / "config" / f.name).is_file(), REINSTALL
     assert (share / "launch" / "servo.launch.py").is_file(), REINSTALL
 

@@ -155,6 +155,7 @@ def test_retransmit_then_timeout_applies_the_safe_command_and_continues():
     t, port, clock, _ = machine(lockstep__retransmit_s=0.25, lockstep__timeout_s=2.0,
                                 lockstep__safe_command="zero_voltage")
     t.watchdog(lambda: True)
+    assert port.logs == [("info", "started at tick 0 (t = 0.000000 s): subscribers matched, lockstep")]
     t.on_command(stamp(0), "c0")
     for dt in (0.2, 0.1, 0.3):  # 0.2: nothing; 0.3: first resend; 0.6: second
         clock.t += dt
@@ -166,8 +167,13 @@ def test_retransmit_then_timeout_applies_the_safe_command_and_continues():
     assert any(level == "warning" and "'zero_voltage'" in text and "then continue" in text
                for level, text in port.logs)
     assert port.sent[-1][:2] == stamp(2) and t.waiting and not port.stops  # continues
+    t.on_command(stamp(1), "late c1")  # the answer to the timed-out measurement: stale, not a resumption
+    assert not [text for _, text in port.logs if "the loop resumed" in text]
     t.on_command(stamp(2), "c2")
-    assert t.host.commands[-1] == "c2"
+    t.on_command(stamp(3), "c3")
+    assert t.host.commands[-2:] == ["c2", "c3"] and t.counts["stale_commands"] == 1
+    resumed = [(level, text) for level, text in port.logs if "the loop resumed" in text]
+    assert resumed == [("info", f"command for t = {2 * TS:.6f} s received: the loop resumed (timeouts so far 1)")]
 
 
 @pytest.mark.parametrize("kind, expected", [("inverter_off", None), ("hold_last", "c0")])
