@@ -38,7 +38,15 @@ export MPLBACKEND=Agg
 
 case "$job" in
   main)  exec "$venv/bin/ifoadrc" experiment config/experiment_section6.yaml --out out/experiment_section6 --force "$@" ;;
-  test)  exec "$venv/bin/python" -m pytest "$@" ;;
+  test)
+    # test/ros/test_multihost.py creates network namespaces with `ip` (iproute2): as root (CI) it is
+    # installed when missing; without it (or without root) that test skips and says why.
+    if ! command -v ip >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+      echo "[setup] installing iproute2 (ip netns, for test/ros/test_multihost.py) ..." >&2
+      { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2 >/dev/null; } \
+        || echo "[setup] warning: iproute2 could not be installed; test/ros/test_multihost.py will skip" >&2
+    fi
+    exec "$venv/bin/python" -m pytest "$@" ;;
   bench)
     if [ ! -f "$venv/.ifoadrc-bench-installed" ] || [ "$(cat "$venv/.ifoadrc-bench-installed")" != "$want" ]; then
       echo "[setup] installing the benchmark-only extra (gym-electric-motor) ..." >&2
