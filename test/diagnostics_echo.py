@@ -1,4 +1,4 @@
-"""Print every ``/diagnostics`` status as one JSON line, until SIGINT.
+"""Print every ``/diagnostics`` status as one JSON line, until SIGINT (first line: ``subscribed ...``).
 
 A helper process of the multi-host test (test/ros/test_multihost.py): it runs inside a network
 namespace that the test process cannot subscribe from. Each line is
@@ -27,6 +27,7 @@ def main() -> None:
                               "values": {kv.key: kv.value for kv in st.values}}), flush=True)
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    print("subscribed to /diagnostics", flush=True)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

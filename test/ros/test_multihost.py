@@ -40,6 +40,7 @@ _LINE = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[(\w+)\]: (.*)$")
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """Run ``ip ARGS``; with ``check`` a failure fails the test with ip's message."""
     r = subprocess.run(["ip", *args], capture_output=True, text=True, timeout=10)
     if check and r.returncode != 0:
         raise AssertionError(f"ip {' '.join(args)}: {r.stderr.strip()}")
@@ -134,23 +135,20 @@ def _lines(path: Path) -> list[tuple[str, float, str, str]]:
     return out
 
 
-def _wait_for(path: Path, needle: str, child, timeout_s: float) -> float:
-    """Wall time of the first log line of ``path`` containing ``needle``."""
+def _wait_for(path: Path, needle: str, child, timeout_s: float) -> None:
+    """Until ``needle`` is in the output ``path`` of ``child`` (which must not exit meanwhile)."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        hit = [t for _, t, _, text in _lines(path) if needle in text]
-        if hit:
-            return hit[0]
+    while needle not in path.read_text(errors="replace"):
         assert child.popen.poll() is None, f"{child.name} exited with {child.popen.returncode}: {path.read_text()}"
+        assert time.monotonic() < deadline, f"no '{needle}' within {timeout_s} s: {path.read_text()}"
         time.sleep(0.02)
-    raise AssertionError(f"no '{needle}' within {timeout_s} s: {path.read_text()}")
 
 
 def _host_env(ros_env: dict[str, str], peer: Host) -> dict[str, str]:
     """The environment of a node on one host: unicast discovery of ``peer`` only, the UDPv4 profile."""
     env = dict(ros_env, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_STATIC_PEERS=peer.address,
                FASTDDS_DEFAULT_PROFILES_FILE=str(PROFILE), RCUTILS_CONSOLE_OUTPUT_FORMAT=LOG_FORMAT)
-    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; where honoured it would drop the static peer
+    env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated: the discovery range alone decides
     return env
 
 
@@ -167,8 +165,9 @@ def test_link_cut_mid_run_safe_command_then_the_loop_resumes(two_hosts, ros_proc
     plant_host, ctrl_host = two_hosts
     diag_log = tmp_path / "diagnostics.jsonl"
     with open(diag_log, "w") as out:  # in the plant's namespace, where its /diagnostics are local
-        ros_procs.start("diagnostics", plant_host.exec([PY, str(ROOT / "test" / "diagnostics_echo.py")]),
-                        stdout=out, stderr=subprocess.STDOUT, env=_host_env(ros_env, ctrl_host))
+        echo = ros_procs.start("diagnostics", plant_host.exec([PY, str(ROOT / "test" / "diagnostics_echo.py")]),
+                               stdout=out, stderr=subprocess.STDOUT, env=_host_env(ros_env, ctrl_host))
+    _wait_for(diag_log, "subscribed", echo, 20.0)  # before the plant's first status
     procs = {}
     for name, host, peer, extra in (
             ("plant", plant_host, ctrl_host, ["-p", f"duration_s:={DURATION_S}"]),
@@ -180,6 +179,7 @@ def test_link_cut_mid_run_safe_command_then_the_loop_resumes(two_hosts, ros_proc
     plant, plant_log = procs["plant"], tmp_path / "plant.log"
     _wait_for(plant_log, "started at tick 0", plant, 20.0)  # discovered over the veth, first step sent
     time.sleep(0.2)
+    assert plant.popen.poll() is None, plant_log.read_text()  # mid-run
     cut = time.time()
     plant_host.set_link(False)
     time.sleep(CUT_S)
