@@ -25,7 +25,7 @@ stamp="$venv/.ifoadrc-installed"
 # The editable install copies its data files (ament index marker, package.xml, config/, launch/,
 # the lib/ifoadrc_ros launchers from tools/ros2run/) into the prefix: reinstall when one changes.
 want="$( { ls tools/ros2run config launch resource 2>/dev/null || true; cat setup.py setup.cfg constraints.txt package.xml \
-  tools/ros2run/* resource/* config/*.yaml launch/*.py 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
+  tools/ros2run/* resource/* config/*.yaml config/*.xml launch/*.py 2>/dev/null || true; } | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   echo "[setup] installing ifoadrc and pinned dependencies into $venv ..." >&2
   "$venv/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip==26.3" "setuptools==84.2.1" >&2
@@ -38,7 +38,15 @@ export MPLBACKEND=Agg
 
 case "$job" in
   main)  exec "$venv/bin/ifoadrc" experiment config/experiment_section6.yaml --out out/experiment_section6 --force "$@" ;;
-  test)  exec "$venv/bin/python" -m pytest "$@" ;;
+  test)
+    # test/ros/test_multihost.py creates network namespaces with `ip` (iproute2): as root (CI) it is
+    # installed when missing; without it (or without root) that test skips and says why.
+    if ! command -v ip >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+      echo "[setup] installing iproute2 (ip netns, for test/ros/test_multihost.py) ..." >&2
+      { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq iproute2 >/dev/null; } \
+        || echo "[setup] warning: iproute2 could not be installed; test/ros/test_multihost.py will skip" >&2
+    fi
+    exec "$venv/bin/python" -m pytest "$@" ;;
   bench)
     if [ ! -f "$venv/.ifoadrc-bench-installed" ] || [ "$(cat "$venv/.ifoadrc-bench-installed")" != "$want" ]; then
       echo "[setup] installing the benchmark-only extra (gym-electric-motor) ..." >&2
