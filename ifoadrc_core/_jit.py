@@ -47,9 +47,9 @@ def _writable(d: Path) -> bool:
 
 
 #: The files whose kernels call each other (hashed into the cache directory, see the module docstring).
-KERNEL_SOURCES = ("_jit.py", "controllers/_kernels.py", "controllers/_current_loop.py", "fractional/_filter.py",
-                  "plants/_lti.py", "plants/_pmsm_integration.py", "simulation/_compiled_batch.py",
-                  "simulation/_compiled_engine.py")
+KERNEL_SOURCES = ("_jit.py", "controllers/_kernels.py", "controllers/_structured.py", "controllers/_current_loop.py",
+                  "fractional/_filter.py", "plants/_lti.py", "plants/_pmsm_integration.py",
+                  "simulation/_compiled_batch.py", "simulation/_compiled_engine.py")
 
 
 def _sources_hash() -> str:

@@ -41,7 +41,7 @@ def _section_order(sec: np.ndarray) -> int:
 
 @jit
 def cascade_step(buf, x):
-    """One sample y[n] = H(z) x[n] through the packed filter ``buf`` (layout: ``FractionalFilter._pack``).
+    """One sample y[n] = H(z) x[n] through the packed filter ``buf`` (layout: ``FractionalFilter._build_step``).
 
     FIR part (GL): the ring of the last M inputs, y = sum_j w_j x[n-j]. Then each section in
     transposed direct form II, the operation order of ``scipy.signal.sosfilt``:
@@ -85,6 +85,102 @@ def cascade_step(buf, x):
             k += 1
         x = y
     return buf[4] * x
+
+
+@jit
+def cascade_free_lanes(C, o, out):
+    """The output of this sample for a zero input, states untouched, of L filters packed
+    column-wise in ``C[o:, l]`` (each column a :func:`cascade_step` buffer) that share their
+    coefficients (read from column 0; states and FIR rings per column), into ``out[l]``.
+
+    H is linear, so the step with input x gives ``out + D x``, ``D = gain w_0 prod b0`` the
+    feedthrough (the structured ADRC kernel solves its diagram's algebraic loops with it before it
+    advances the filters). The FIR part sums the past inputs only; each section gives
+    ``y = b0 x + s1`` (:func:`cascade_step` with x = 0 entering).
+    """
+    L = out.shape[0]
+    n_sec = int(C[o, 0])
+    m = int(C[o + 1, 0])
+    oc = o + _HEADER
+    os_ = oc + 6 * n_sec
+    ot = os_ + int(C[o + 3, 0])
+    for lane in range(L):
+        out[lane] = 0.0
+    if m > 0:
+        oring = ot + m
+        i = int(C[o + 2, 0]) - 1
+        if i < 0:
+            i = m - 1
+        for j in range(1, m):
+            w = C[ot + j, 0]
+            for lane in range(L):
+                out[lane] += w * C[oring + i + j, lane]
+    k = os_ + (m - 1 if m > 0 else 0)
+    for q in range(n_sec):
+        c = oc + 6 * q
+        b0, order = C[c, 0], C[c + 5, 0]
+        if order == 0.0:
+            for lane in range(L):
+                out[lane] = b0 * out[lane]
+            continue
+        for lane in range(L):
+            out[lane] = b0 * out[lane] + C[k, lane]
+        k += 2 if order == 2.0 else 1
+    g = C[o + 4, 0]
+    for lane in range(L):
+        out[lane] = g * out[lane]
+
+
+@jit
+def cascade_step_lanes(C, o, x):
+    """:func:`cascade_step` of L filters sharing their coefficients (as :func:`cascade_free_lanes`)
+    with inputs ``x[l]``; the same operations per filter, in the same order. ``x`` is overwritten."""
+    L = x.shape[0]
+    n_sec = int(C[o, 0])
+    m = int(C[o + 1, 0])
+    oc = o + _HEADER
+    os_ = oc + 6 * n_sec
+    ot = os_ + int(C[o + 3, 0])
+    if m > 0:
+        oring = ot + m
+        i = int(C[o + 2, 0]) - 1
+        if i < 0:
+            i = m - 1
+        for lane in range(L):
+            C[oring + i, lane] = x[lane]
+            C[oring + i + m, lane] = x[lane]
+            C[o + 2, lane] = i
+            x[lane] = 0.0
+        for j in range(m):
+            w = C[ot + j, 0]
+            for lane in range(L):
+                x[lane] += w * C[oring + i + j, lane]
+    k = os_ + (m - 1 if m > 0 else 0)
+    for q in range(n_sec):
+        c = oc + 6 * q
+        b0, b1, b2, a1, a2, order = C[c, 0], C[c + 1, 0], C[c + 2, 0], C[c + 3, 0], C[c + 4, 0], C[c + 5, 0]
+        if order == 0.0:
+            for lane in range(L):
+                x[lane] = b0 * x[lane]
+            continue
+        if order == 2.0:
+            for lane in range(L):
+                xl = x[lane]
+                yl = b0 * xl + C[k, lane]
+                C[k, lane] = b1 * xl - a1 * yl + C[k + 1, lane]
+                C[k + 1, lane] = b2 * xl - a2 * yl
+                x[lane] = yl
+            k += 2
+        else:
+            for lane in range(L):
+                xl = x[lane]
+                yl = b0 * xl + C[k, lane]
+                C[k, lane] = b1 * xl - a1 * yl
+                x[lane] = yl
+            k += 1
+    g = C[o + 4, 0]
+    for lane in range(L):
+        x[lane] = g * x[lane]
 
 
 _HEADER = 5  # n_sec, M (FIR taps, 0: none), ring position, state dimension (incl. FIR), gain

@@ -29,13 +29,31 @@ __all__ = ["DiscreteESO", "make_observer", "add_eso", "fractional_ss", "integer_
 
 
 @functools.lru_cache(maxsize=256)
+def _filter_cached(r: float, ts_s: float, method: str, order: int | None,
+                   options: tuple[tuple[str, Any], ...]) -> FractionalFilter:
+    """The discretization of ``s^r`` (shared: read its coefficients, do not step it)."""
+    return discretize(r, ts_s, method, None if method == "gl" else order, **dict(options))
+
+
+@functools.lru_cache(maxsize=256)
 def _discretize_cached(r: float, ts_s: float, method: str, order: int | None,
                        options: tuple[tuple[str, Any], ...]) -> tuple[SS, int]:
-    f = discretize(r, ts_s, method, None if method == "gl" else order, **dict(options))
+    f = _filter_cached(r, ts_s, method, order, options)
     A, B, C, D = f.ss
     for m in (A, B, C, D):
         m.setflags(write=False)
     return (A, B, C, D), f.integer_order
+
+
+def _integer_key(cfg: ESOConfig, k: float) -> tuple:
+    """Cache key of the integer operator ``s^k`` (the configured integer rule, IRID's integer path)."""
+    opts = tuple((key, v) for key, v in cfg.fractional_options if key == "integer_rule")
+    return (float(k), cfg.ts_s, "irid", 7, opts)
+
+
+def _fractional_key(cfg: ESOConfig, r: float) -> tuple:
+    """Cache key of the configured discretization of ``s^r``."""
+    return (float(r), cfg.ts_s, cfg.method, cfg.order, cfg.fractional_options)
 
 
 def fractional_ss(cfg: ESOConfig, r: float) -> SS:
@@ -53,7 +71,7 @@ def fractional_ss(cfg: ESOConfig, r: float) -> SS:
     SS
         ``(A, B, C, D)`` (a copy; the discretizations are cached).
     """
-    ss, _ = _discretize_cached(float(r), cfg.ts_s, cfg.method, cfg.order, cfg.fractional_options)
+    ss, _ = _discretize_cached(*_fractional_key(cfg, r))
     return tuple(m.copy() for m in ss)  # type: ignore[return-value]
 
 
@@ -71,8 +89,7 @@ def integer_ss(cfg: ESOConfig, k: int) -> SS:
     -------
     SS
     """
-    opts = tuple((key, v) for key, v in cfg.fractional_options if key == "integer_rule")
-    ss, _ = _discretize_cached(float(k), cfg.ts_s, "irid", 7, opts)
+    ss, _ = _discretize_cached(*_integer_key(cfg, k))
     return tuple(m.copy() for m in ss)  # type: ignore[return-value]
 
 
@@ -278,6 +295,47 @@ def add_eso(net: LinearNetwork, cfg: ESOConfig, u: str = "u", y: str = "y") -> d
                         [{"zn_chi_frac": 1.0}], ["q_chi"])
         q = "q"
     return {"z": z, "q": q}
+
+
+def eso_block_filters(cfg: ESOConfig) -> tuple[tuple[str, tuple[FractionalFilter, ...]], ...]:
+    """The FO/IFO-ESO's blocks in the order :func:`add_eso` adds them, each as its factors.
+
+    ``row1 .. row{n+1}`` (``I_gamma``), then for IFO ``s_gamma`` (``D_gamma``) and ``s_chi`` or
+    ``s_chi_frac``, ``s_chi_int`` (``D_chi`` split into its fractional and integer parts).
+
+    Parameters
+    ----------
+    cfg : ESOConfig
+        An FO or IFO observer.
+
+    Returns
+    -------
+    tuple of (str, tuple of FractionalFilter)
+        Block name and the filters of its factors in series order (shared, cached: read only).
+    """
+    if cfg.kind == "io":
+        raise ValueError("kind='io' is out of range: the IO-ESO has no fractional blocks")
+
+    def filters(parts: tuple[tuple[float, bool], ...]) -> tuple[FractionalFilter, ...]:
+        return tuple(_filter_cached(*(_integer_key(cfg, r) if integer else _fractional_key(cfg, r)))
+                     for r, integer in parts)
+
+    rows = filters(_parts(cfg, "I_gamma"))
+    out = [(f"row{i}", rows) for i in range(1, cfg.n + 2)]
+    if cfg.kind == "ifo":
+        out.append(("s_gamma", filters(_parts(cfg, "D_gamma"))))
+        chi, k = cfg.chi, _chi_integer_part(cfg)
+        if chi == k:
+            out.append(("s_chi", filters(((float(k), True),))))
+        else:
+            out.append(("s_chi_frac", filters(((chi - k, False),))))
+            out.append(("s_chi_int", filters(((float(k), True),))) if k else ("s_chi_id", ()))
+    return tuple(out)
+
+
+def integer_filter(cfg: ESOConfig, k: int) -> FractionalFilter:
+    """The filter of :func:`integer_ss` (shared, cached: read its coefficients only)."""
+    return _filter_cached(*_integer_key(cfg, k))
 
 
 def _q_expr(names: dict[str, Any]) -> dict[str, float]:

@@ -73,6 +73,18 @@ class Structured:
         Pe = Px @ self.Db @ self.N + self.Q
         return Kx, Ke, Px, Pe
 
+    def output_gains(self) -> tuple[np.ndarray, np.ndarray]:
+        """The block outputs of a sample with the algebraic loops solved.
+
+        Returns
+        -------
+        (G, H) : tuple of ndarray
+            ``w = G (Cb x) + H e``: ``G = (I - Db M)^-1``, ``H = G Db N`` (``Cb x``: the blocks'
+            outputs for zero inputs).
+        """
+        G = _loop_inverse(self.Db, self.M)
+        return G, G @ self.Db @ self.N
+
     def compose(self) -> SS:
         """The single state space of the network.
 
