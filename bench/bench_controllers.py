@@ -148,11 +148,13 @@ def time_per_call(step, ys: list[float], n_block: int) -> float:
 # ----------------------------------------------------------------------------- batch
 
 def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block: int):
-    """Closed-loop batch run; returns (controller-only, closed-loop) median scenario-steps/s over blocks."""
+    """Closed-loop batch run; returns (controller-only, closed-loop) median (best) scenario-steps/s over
+    blocks, and the closed loop's scenario-steps per CPU-second of the process (all its threads)."""
     S = bat.S
     r = np.ones(S)
     ctrl_rates, loop_rates = [], []
     gc.disable()
+    cpu0 = time.process_time()
     try:
         for _ in range(0, n_steps, block):
             t_ctrl = 0.0
@@ -167,29 +169,38 @@ def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block
             ctrl_rates.append(S * block / t_ctrl)
     finally:
         gc.enable()
-    return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates))
+    cpu = S * n_steps / (time.process_time() - cpu0)
+    return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates)), cpu
 
 
-def compiled_batch_rate(cfgs, params, n_steps: int, repeats: int = 3) -> tuple[float, float]:
-    """Scenario-steps/s of the compiled closed loop on all cores (``run_lti_batch``), median (best) of
-    ``repeats`` runs of n_steps samples (after one warm-up run that compiles or loads the kernel);
-    the packing of the controllers (one ADRCController per scenario) is excluded."""
+def compiled_batch_rate(cfgs, params, n_steps: int, block: int, kernel: str) -> tuple[float, float, float]:
+    """Scenario-steps/s of the compiled closed loop on all cores (``run_lti_batch``'s kernels,
+    ``kernel`` "structured" or "dense"): median (best) over blocks of ``block`` samples of one
+    n_steps run, each block a call that continues the scenarios' state (as ``batch_closed_loop``
+    times blocks), and scenario-steps per CPU-second of the process (all threads); after one warm-up
+    run that compiles or loads the kernel, packing excluded."""
     from ifoadrc_core.simulation import _compiled_batch as cb
 
-    run = cb.run_lti_batch
-    run(cfgs[:2], params[:2], 10)
-    cbufs = cb._stack([ADRCController(c)._kernel.buf for c in cfgs])
-    pbufs = cb._stack([LTIPlant(p)._buf for p in params])
-    b = np.array([p.b for p in params])
+    cb.run_lti_batch(cfgs[:2], params[:2], 10, kernel=kernel)
     S = len(cfgs)
+    if kernel == "dense":
+        cbufs = cb._stack([ADRCController(c)._kernel.buf for c in cfgs])
+        pbufs = cb._stack([LTIPlant(p)._buf for p in params])
+        b = np.array([p.b for p in params])
+    else:
+        groups = cb.pack_lanes(cfgs, params)
+    r, d = np.ones(block), np.zeros((S, block))
     out = []
-    for _ in range(repeats):
-        cbu, pbu = cbufs.copy(), pbufs.copy()
-        Y, U = np.zeros((S, n_steps)), np.zeros((S, n_steps))
+    cpu0 = time.process_time()
+    for _ in range(0, n_steps, block):
+        Y, U = np.zeros((S, block)), np.zeros((S, block))
         t0 = time.perf_counter()
-        cb.run_loop(cbu, pbu, b, np.ones(n_steps), np.zeros((S, n_steps)), Y, U)
-        out.append(S * n_steps / (time.perf_counter() - t0))
-    return statistics.median(out), max(out)
+        if kernel == "dense":
+            cb.run_loop(cbufs, pbufs, b, r, d, Y, U)
+        else:
+            cb.run_lanes(groups, r, d, Y, U)
+        out.append(S * block / (time.perf_counter() - t0))
+    return statistics.median(out), max(out), S * block * len(out) / (time.process_time() - cpu0)
 
 
 def replay_rate(step_fn, Y: np.ndarray, block: int) -> float:
@@ -214,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer samples")
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--kinds", default="io,fo,ifo", help="comma-separated algorithms (default io,fo,ifo)")
+    ap.add_argument("--batch-only", action="store_true", help="only the batch table (skip the single steps)")
     args = ap.parse_args(argv)
     n_block = 100
     n_samples = 8000 if args.quick else 24000
@@ -221,55 +233,58 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"# bench_controllers  (numpy {np.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} CPUs, "
           f"load average at start {os.getloadavg()[0]:.2f})\n")
-    print("## Single controller step (Section V, IRID order 7, 8 kHz), median us per step\n")
-    print(f"Replay of the measurements of a closed-loop step run ({n_samples} samples, blocks of {n_block}).\n")
-    print("| algorithm | states | compiled (ours) | Python engine (former) | compiled / Python | "
-          "naive composed numpy | per-filter stepping | pure-Python composed | pyadrc StateSpace | "
-          "pyadrc / compiled |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    single = {}
     kinds = [k.strip() for k in args.kinds.split(",")]
-    for kind in kinds:
-        cfg = config(kind)
-        ys = closed_loop_y(cfg, n_samples)
-        ctrl = ADRCController(cfg)
-        real = ctrl._real
-        former = ADRCController(cfg, engine="auto")
-        # the former engine's per-instance step (the generated closure ADRCController.step was bound to)
-        former_step = former._kernel.step
-        third = ys[:n_samples // 3]
-        t_ours = time_per_call(ctrl.step, ys, n_block)
-        best = time_per_call.best
-        t_former = time_per_call(former_step, ys, n_block)
-        t_naive = time_per_call(NaiveComposed(real).step, third, n_block)
-        t_filt = time_per_call(PerFilter(real).step, third, n_block)
-        t_py = time_per_call(PythonComposed(real).step, third, n_block)
-        t_pyadrc = time_per_call(pyadrc_step(cfg), third, n_block) if kind == "io" else float("nan")
-        single[kind] = (t_ours, t_former, t_pyadrc)
-        print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} (best {best:.2f}) | {t_former:.2f} ({former.engine}) | "
-              f"{t_ours / t_former:.2f}x | {t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | "
-              + (f"{t_pyadrc:.2f} | {t_pyadrc / t_ours:.1f}x |" if kind == "io" else "- | - |"))
-    if "ifo" in single:
-        t_ours, t_former, _ = single["ifo"]
-        print(f"\nIFO-ADRC step target <= 0.5x the Python engine: {'met' if t_ours <= 0.5 * t_former else 'NOT met'} "
-              f"({t_ours / t_former:.2f}x: {t_ours:.2f} vs {t_former:.2f} us)")
-    if "io" in single:
-        t_ours, _, t_pyadrc = single["io"]
-        print(f"IO-ADRC step target >= 5x faster than pyadrc StateSpace: {'met' if t_pyadrc >= 5 * t_ours else 'NOT met'} "
-              f"({t_pyadrc / t_ours:.1f}x: {t_ours:.2f} vs {t_pyadrc:.2f} us)\n")
+    if not args.batch_only:
+        print("## Single controller step (Section V, IRID order 7, 8 kHz), median us per step\n")
+        print(f"Replay of the measurements of a closed-loop step run ({n_samples} samples, blocks of {n_block}).\n")
+        print("| algorithm | states | compiled (ours) | Python engine (former) | compiled / Python | "
+              "naive composed numpy | per-filter stepping | pure-Python composed | pyadrc StateSpace | "
+              "pyadrc / compiled |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        single = {}
+        for kind in kinds:
+            cfg = config(kind)
+            ys = closed_loop_y(cfg, n_samples)
+            ctrl = ADRCController(cfg)
+            real = ctrl._real
+            former = ADRCController(cfg, engine="auto")
+            # the former engine's per-instance step (the generated closure ADRCController.step was bound to)
+            former_step = former._kernel.step
+            third = ys[:n_samples // 3]
+            t_ours = time_per_call(ctrl.step, ys, n_block)
+            best = time_per_call.best
+            t_former = time_per_call(former_step, ys, n_block)
+            t_naive = time_per_call(NaiveComposed(real).step, third, n_block)
+            t_filt = time_per_call(PerFilter(real).step, third, n_block)
+            t_py = time_per_call(PythonComposed(real).step, third, n_block)
+            t_pyadrc = time_per_call(pyadrc_step(cfg), third, n_block) if kind == "io" else float("nan")
+            single[kind] = (t_ours, t_former, t_pyadrc)
+            print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} (best {best:.2f}) | {t_former:.2f} ({former.engine}) | "
+                  f"{t_ours / t_former:.2f}x | {t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | "
+                  + (f"{t_pyadrc:.2f} | {t_pyadrc / t_ours:.1f}x |" if kind == "io" else "- | - |"))
+        if "ifo" in single:
+            t_ours, t_former, _ = single["ifo"]
+            print(f"\nIFO-ADRC step target <= 0.5x the Python engine: {'met' if t_ours <= 0.5 * t_former else 'NOT met'} "
+                  f"({t_ours / t_former:.2f}x: {t_ours:.2f} vs {t_former:.2f} us)")
+        if "io" in single:
+            t_ours, _, t_pyadrc = single["io"]
+            print(f"IO-ADRC step target >= 5x faster than pyadrc StateSpace: {'met' if t_pyadrc >= 5 * t_ours else 'NOT met'} "
+                  f"({t_pyadrc / t_ours:.1f}x: {t_ours:.2f} vs {t_pyadrc:.2f} us)\n")
 
     S = args.scenarios
     rng = np.random.default_rng(0)
     n_steps, block = (100, 10) if args.quick else (400, 20)
+    n_comp = 10 * n_steps  # the structured kernel: 10x the samples in blocks of 10x the size (ms each)
     print(f"## Batch of {S} scenarios with different gains (omega_o in [400, 1000] rad/s, gains x [0.8, 1.2]) "
           f"and plants (a_o x [0.5, 2], b x [0.8, 1]: the IFO loop is unstable for b > 1.063 b0), "
           f"scenario-steps/s\n")
     print(f"Closed-loop unit step, {n_steps} samples in blocks of {block}: median (best) block; the per-scenario "
-          f"loop and the dense engine replay the recorded measurements.\n")
+          f"loop and the dense engine replay the recorded measurements; the compiled loops run on all cores "
+          f"({os.cpu_count()} threads) in blocks of {10 * block} samples (the structured one {n_comp} samples).\n")
     print("| algorithm | BatchADRC (auto): controller | closed loop incl. BatchLTIPlant | dense engine | "
-          "per-scenario loop (100 ADRCController) | compiled batch closed loop (run_lti_batch) | "
-          "compiled / BatchADRC closed loop |")
-    print("|---|---|---|---|---|---|---|")
+          "per-scenario loop (100 ADRCController) | compiled dense (O(K^2)) | compiled structured (run_lti_batch) | "
+          "structured / BatchADRC closed loop |")
+    print("|---|---|---|---|---|---|---|---|")
     rates = {}
     for kind in kinds:
         cfgs = [config(kind, omega_o=rng.uniform(400.0, 1000.0), gain_scale=rng.uniform(0.8, 1.2))
@@ -284,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
             plants.step(bat.step(np.ones(S), Y[k]))
         bat.reset()
         plants.reset()
-        r_ctrl, r_loop = batch_closed_loop(bat, plants, n_steps, block)
+        r_ctrl, r_loop, cpu_loop = batch_closed_loop(bat, plants, n_steps, block)
         dense = BatchADRC(cfgs, engine="dense")
         r_dense = replay_rate(dense.step, Y[:max(n_steps // 4, block)], block)
         ctrls = [ADRCController(c) for c in cfgs[:100]]
@@ -294,16 +309,24 @@ def main(argv: list[str] | None = None) -> int:
             return [c.step(1.0, yi) for c, yi in zip(ctrls, y.tolist())]
 
         r_loop_sc = replay_rate(loop, Ys, block)
-        r_comp = compiled_batch_rate(cfgs, params, n_steps)
-        rates[kind] = (r_loop[0], r_comp[0])
+        r_cdense = compiled_batch_rate(cfgs, params, n_steps, 10 * block, "dense")
+        r_comp = compiled_batch_rate(cfgs, params, n_comp, 10 * block, "structured")
+        rates[kind] = (r_loop[0], r_comp[0], cpu_loop, r_comp[2])
         f = lambda m: f"{m[0]:.3g} ({m[1]:.3g})"  # noqa: E731
-        print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | {f(r_comp)} | "
-              f"{r_comp[0] / r_loop[0]:.1f}x |")
+        print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | {f(r_cdense)} | "
+              f"{f(r_comp)} | {r_comp[0] / r_loop[0]:.1f}x |")
     print(f"\nload average at the end {__import__('os').getloadavg()[0]:.2f} (other processes share the CPUs: "
           f"compare the columns of one run, not runs)")
-    ok = all(c >= 3.0 * b for b, c in rates.values())
-    print(f"\nbatch target: compiled closed loop >= 3x the BatchADRC closed loop: {'met' if ok else 'NOT met'} ("
-          + ", ".join(f"{k.upper()} {c / b:.1f}x" for k, (b, c) in rates.items()) + ")")
+    print("\nPer CPU-second of the process (all its threads; less sensitive to other load than the medians):\n")
+    print("| algorithm | BatchADRC closed loop | compiled structured | structured / BatchADRC |")
+    print("|---|---|---|---|")
+    for k, (_, _, cb_, cs_) in rates.items():
+        print(f"| {k.upper()}-ADRC | {cb_:.3g} | {cs_:.3g} | {cs_ / cb_:.1f}x |")
+    ok = all(c >= 3.0 * b for b, c, _, _ in rates.values())
+    print(f"\nbatch target: compiled structured closed loop >= 3x the BatchADRC closed loop (median blocks, "
+          f"wall clock): {'met' if ok else 'NOT met'} ("
+          + ", ".join(f"{k.upper()} {c / b:.1f}x" for k, (b, c, _, _) in rates.items()) + "; per CPU-second "
+          + ", ".join(f"{k.upper()} {cs_ / cb_:.1f}x" for k, (_, _, cb_, cs_) in rates.items()) + ")")
     return 0
 
 

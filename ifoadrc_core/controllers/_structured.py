@@ -2,12 +2,12 @@
 
 The dense kernel (``_kernels``) steps the composed realization ``x <- A x + B e`` (O(K^2) per sample,
 K = 45 states for the Section V IFO-ADRC). This kernel steps the block diagram itself: every operator
-of the observer is its own second-order-section cascade (``fractional._filter.cascade_step_at``,
+of the observer is its own second-order-section cascade (:func:`fractional._filter.cascade_step_lanes`,
 the cascade of the ``FractionalFilter`` factors of ``observers.eso_block_filters``), and the
 observer, the law and their wiring are written as the equations (O(K) per sample). A sample:
 
-1. ``f_j``: the output every block would give for a zero input this sample (its free response,
-   :func:`fractional._filter.cascade_free_output_at`; the IO-ESO's ZOH state ``z`` itself).
+1. ``f_j``: the output every block gives for a zero input this sample (its free response, left by
+   the previous sample's filter update; the IO-ESO's ZOH state ``z`` itself; zero at rest).
 2. The outputs ``w = [z_1 .. z_{n+1}, (q_gamma, q_chi parts), dz1_j]`` of this sample. Each filter
    passes ``D_j v_j`` of its current input (IRID's h[0]), so the equations are implicit in the
    sample; their solution, linear in the inputs, is precomputed once (``Structured.output_gains``):
@@ -17,7 +17,8 @@ observer, the law and their wiring are written as the equations (O(K) per sample
    ``w_free = G f + H [r, y, 0, dr]``; then the bumpless fade and the limits.
 4. ``w = w_free + g_u u`` with the applied u, then the input of every block by the observer's
    equations (:func:`eso_inputs`: ``eq_10`` / ``eq_56_`` / ``eq:IO-ESO2`` row by row), then every
-   filter advances with its input (the IO-ESO: ``z <- Phi z + Gamma_u u + Gamma_y y``).
+   filter advances with its input (the IO-ESO: ``z <- Phi z + Gamma_u u + Gamma_y y``), leaving the
+   next sample's ``f``.
 
 The filters step the states of the composed realization (the same coordinates, another order of
 operations), so the traces equal the dense kernel's to rounding (the bound and its derivation:
@@ -31,7 +32,7 @@ import numpy as np
 
 from .._jit import jit, python
 from ..fractional import FractionalFilter
-from ..fractional._filter import _HEADER as _FILTER_HEADER, cascade_free_lanes, cascade_step_lanes
+from ..fractional._filter import _HEADER as _FILTER_HEADER, cascade_step_lanes
 from ..observers._eso import _zoh_io, eso_block_filters, integer_filter
 from ._adrc_config import ADRCConfig
 
@@ -132,16 +133,7 @@ def structured_sample(C, r, y, dr, has_dr, u, t):
     of, ow, ov = osc, osc + nw, osc + 2 * nw  # scratch rows: free responses f, outputs w, block inputs v
     k_io = int(C[_N, 0]) + 1 if C[_KIND, 0] == IO else 0
     oz = oeso + k_io * k_io + 2 * k_io  # the IO-ESO's state z
-    # 1. free responses
-    for j in range(nw):
-        o = int(C[oblk + j, 0])
-        if o < 0:
-            for lane in range(L):
-                C[of + j, lane] = C[oz + j, lane]
-        else:
-            cascade_free_lanes(C, o, t)
-            for lane in range(L):
-                C[of + j, lane] = t[lane]
+    # 1. the free responses f are in their rows (step 4 of the previous sample)
     # 2. w_free = G f + H [r, y, 0, dr]
     for i in range(nw):
         for lane in range(L):
@@ -173,12 +165,10 @@ def structured_sample(C, r, y, dr, has_dr, u, t):
     for j in range(nw):
         o = int(C[oblk + j, 0])
         if o >= 0:
-            for lane in range(L):
-                t[lane] = C[ov + j, lane]
-            cascade_step_lanes(C, o, t)
+            cascade_step_lanes(C, o, C[ov + j], C[of + j])  # v_j in, the next f_j out
     if k_io:
         ophi, ogu, ogy = oeso, oeso + k_io * k_io, oeso + k_io * k_io + k_io
-        for i in range(k_io):  # z_new = Phi z + Gamma_u u + Gamma_y y (into f's rows: nw >= k_io)
+        for i in range(k_io):  # z_new = Phi z + Gamma_u u + Gamma_y y into f's rows (the next f_i = z_i)
             for lane in range(L):
                 C[of + i, lane] = C[ogu + i, lane] * u[lane] + C[ogy + i, lane] * y[lane]
             for j in range(k_io):
@@ -208,18 +198,21 @@ def group_key(col: np.ndarray) -> tuple:
 
 def _cascade(filters: tuple[FractionalFilter, ...], ts_s: float) -> FractionalFilter:
     """One cascade of the factors' sections: the block ``s^r`` as one filter, in the state
-    coordinates of their series realization (``statespace.series``, the composed controller's): each
-    factor's gain but the last is a zeroth-order section after its sections, the last one the gain."""
+    coordinates of their series realization (``statespace.series``, the composed controller's): a
+    factor's gain scales the numerator of the next factor's first section (a TDF-II section's states
+    are linear in ``b x``, so they stay the series' states), the last factor's is the gain."""
     fir = [f.fir for f in filters if f.fir is not None]
     if len(fir) > 1 or (fir and filters[0].fir is None):
         raise ValueError("filters is out of range: only the first factor of a block may have an FIR part")
-    parts = []
-    for i, f in enumerate(filters):
-        parts.append(f.sos)
-        if i < len(filters) - 1:
-            parts.append(np.array([[f.gain, 0.0, 0.0, 1.0, 0.0, 0.0]]))
+    parts, gain = [], 1.0
+    for f in filters:
+        sos = np.array(f.sos, dtype=float)
+        if sos.shape[0]:
+            sos[0, :3] *= gain
+            gain = 1.0
+        parts.append(sos)
+        gain *= f.gain
     sos = np.vstack(parts) if parts else np.zeros((0, 6))
-    gain = filters[-1].gain if filters else 1.0
     r = float(sum(f.r for f in filters))
     return FractionalFilter(r=r, ts_s=ts_s, method="cascade", order=sos.shape[0], integer_order=0, sos=sos,
                             gain=gain, fir=fir[0] if fir else None)

@@ -88,59 +88,26 @@ def cascade_step(buf, x):
 
 
 @jit
-def cascade_free_lanes(C, o, out):
-    """The output of this sample for a zero input, states untouched, of L filters packed
-    column-wise in ``C[o:, l]`` (each column a :func:`cascade_step` buffer) that share their
-    coefficients (read from column 0; states and FIR rings per column), into ``out[l]``.
+def cascade_step_lanes(C, o, x, free):
+    """:func:`cascade_step` of L filters packed column-wise in ``C[o:, l]`` (each column a
+    :func:`cascade_step` buffer) that share their coefficients (read from column 0; states and FIR
+    rings per column), inputs ``x[l]``: the same operations per filter, in the same order. ``x`` is
+    overwritten with the outputs; ``free[l]`` receives the next sample's output for a zero input (the
+    free response of the updated states, ``F`` of the next sample: linearity gives its output
+    ``F + D x``, ``D = gain w_0 prod b0``), accumulated along the same loops:
 
-    H is linear, so the step with input x gives ``out + D x``, ``D = gain w_0 prod b0`` the
-    feedthrough (the structured ADRC kernel solves its diagram's algebraic loops with it before it
-    advances the filters). The FIR part sums the past inputs only; each section gives
-    ``y = b0 x + s1`` (:func:`cascade_step` with x = 0 entering).
+        FIR:      F = sum_{j >= 1} w_j x[n+1-j]
+        sections: F = b0 F + s1'   (s1' the updated state; zeroth-order: F = b0 F)
+        gain:     F = gain F
     """
-    L = out.shape[0]
-    n_sec = int(C[o, 0])
-    m = int(C[o + 1, 0])
-    oc = o + _HEADER
-    os_ = oc + 6 * n_sec
-    ot = os_ + int(C[o + 3, 0])
-    for lane in range(L):
-        out[lane] = 0.0
-    if m > 0:
-        oring = ot + m
-        i = int(C[o + 2, 0]) - 1
-        if i < 0:
-            i = m - 1
-        for j in range(1, m):
-            w = C[ot + j, 0]
-            for lane in range(L):
-                out[lane] += w * C[oring + i + j, lane]
-    k = os_ + (m - 1 if m > 0 else 0)
-    for q in range(n_sec):
-        c = oc + 6 * q
-        b0, order = C[c, 0], C[c + 5, 0]
-        if order == 0.0:
-            for lane in range(L):
-                out[lane] = b0 * out[lane]
-            continue
-        for lane in range(L):
-            out[lane] = b0 * out[lane] + C[k, lane]
-        k += 2 if order == 2.0 else 1
-    g = C[o + 4, 0]
-    for lane in range(L):
-        out[lane] = g * out[lane]
-
-
-@jit
-def cascade_step_lanes(C, o, x):
-    """:func:`cascade_step` of L filters sharing their coefficients (as :func:`cascade_free_lanes`)
-    with inputs ``x[l]``; the same operations per filter, in the same order. ``x`` is overwritten."""
     L = x.shape[0]
     n_sec = int(C[o, 0])
     m = int(C[o + 1, 0])
     oc = o + _HEADER
     os_ = oc + 6 * n_sec
     ot = os_ + int(C[o + 3, 0])
+    for lane in range(L):
+        free[lane] = 0.0
     if m > 0:
         oring = ot + m
         i = int(C[o + 2, 0]) - 1
@@ -151,10 +118,15 @@ def cascade_step_lanes(C, o, x):
             C[oring + i + m, lane] = x[lane]
             C[o + 2, lane] = i
             x[lane] = 0.0
-        for j in range(m):
-            w = C[ot + j, 0]
+        for j in range(m - 1):  # x[n-j] is x[(n+1)-(j+1)] of the next sample
+            w, w_next = C[ot + j, 0], C[ot + j + 1, 0]
             for lane in range(L):
-                x[lane] += w * C[oring + i + j, lane]
+                xr = C[oring + i + j, lane]
+                x[lane] += w * xr
+                free[lane] += w_next * xr
+        w = C[ot + m - 1, 0]
+        for lane in range(L):
+            x[lane] += w * C[oring + i + m - 1, lane]
     k = os_ + (m - 1 if m > 0 else 0)
     for q in range(n_sec):
         c = oc + 6 * q
@@ -162,25 +134,31 @@ def cascade_step_lanes(C, o, x):
         if order == 0.0:
             for lane in range(L):
                 x[lane] = b0 * x[lane]
+                free[lane] = b0 * free[lane]
             continue
         if order == 2.0:
             for lane in range(L):
                 xl = x[lane]
                 yl = b0 * xl + C[k, lane]
-                C[k, lane] = b1 * xl - a1 * yl + C[k + 1, lane]
+                s1 = b1 * xl - a1 * yl + C[k + 1, lane]
+                C[k, lane] = s1
                 C[k + 1, lane] = b2 * xl - a2 * yl
                 x[lane] = yl
+                free[lane] = b0 * free[lane] + s1
             k += 2
         else:
             for lane in range(L):
                 xl = x[lane]
                 yl = b0 * xl + C[k, lane]
-                C[k, lane] = b1 * xl - a1 * yl
+                s1 = b1 * xl - a1 * yl
+                C[k, lane] = s1
                 x[lane] = yl
+                free[lane] = b0 * free[lane] + s1
             k += 1
     g = C[o + 4, 0]
     for lane in range(L):
         x[lane] = g * x[lane]
+        free[lane] = g * free[lane]
 
 
 _HEADER = 5  # n_sec, M (FIR taps, 0: none), ring position, state dimension (incl. FIR), gain
