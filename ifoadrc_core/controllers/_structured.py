@@ -120,11 +120,12 @@ def eso_inputs(C, ow, y, u, ov):
 
 
 @jit
-def structured_sample(C, r, y, dr, has_dr, u, t):
+def structured_sample(C, r, y, dr, has_dr, u):
     """One sample (module docstring, steps 1-4) of the L controllers in the columns of ``C`` (the
     same structure: :func:`group_key`), measurements ``y[l]``, one reference r (``dr``: its
     derivatives ``(r^(1) .. r^(p), r^(top))`` if ``has_dr``); the applied commands into ``u[l]``.
-    ``t``: scratch of L values. Every line is a loop over the controllers (contiguous: SIMD)."""
+    Every line is a loop over the controllers (contiguous: SIMD); the terms of ``G`` and ``H`` that
+    are zero in every column (their zero pattern is part of :func:`group_key`) are skipped."""
     L = y.shape[0]
     nw = int(C[_NW, 0])
     ndr = int(C[_NDR, 0])
@@ -136,17 +137,17 @@ def structured_sample(C, r, y, dr, has_dr, u, t):
     # 1. the free responses f are in their rows (step 4 of the previous sample)
     # 2. w_free = G f + H [r, y, 0, dr]
     for i in range(nw):
+        oi = oh + i * ne
         for lane in range(L):
-            t[lane] = C[oh + i * ne, lane] * r + C[oh + i * ne + 1, lane] * y[lane]
+            C[ow + i, lane] = C[oi, lane] * r + C[oi + 1, lane] * y[lane]
         for j in range(nw):
-            for lane in range(L):
-                t[lane] += C[og + i * nw + j, lane] * C[of + j, lane]
+            if C[og + i * nw + j, 0] != 0.0:
+                for lane in range(L):
+                    C[ow + i, lane] += C[og + i * nw + j, lane] * C[of + j, lane]
         if has_dr:
             for j in range(ndr):
                 for lane in range(L):
-                    t[lane] += C[oh + i * ne + 3 + j, lane] * dr[j]
-        for lane in range(L):
-            C[ow + i, lane] = t[lane]
+                    C[ow + i, lane] += C[oi + 3 + j, lane] * dr[j]
     # 3. the command (the observer fed the command itself), fade, limits
     adrc_law(C, ow, r, dr, has_dr, u)
     for lane in range(L):
@@ -159,8 +160,9 @@ def structured_sample(C, r, y, dr, has_dr, u, t):
         u[lane] = min(max(ul, C[_LO, lane]), C[_HI, lane])
     # 4. outputs with the applied u, block inputs, filter updates
     for i in range(nw):
-        for lane in range(L):
-            C[ow + i, lane] += C[oh + i * ne + 2, lane] * u[lane]
+        if C[oh + i * ne + 2, 0] != 0.0:
+            for lane in range(L):
+                C[ow + i, lane] += C[oh + i * ne + 2, lane] * u[lane]
     eso_inputs(C, ow, y, u, ov)
     for j in range(nw):
         o = int(C[oblk + j, 0])
@@ -181,8 +183,9 @@ def structured_sample(C, r, y, dr, has_dr, u, t):
 
 def group_key(col: np.ndarray) -> tuple:
     """What the columns of one :func:`structured_sample` call must share: the packed size, the
-    header's integers and offsets, and every filter's coefficients (header, sections, FIR taps: the
-    lanes read them from column 0, so the operators ``s^r`` must be the same; gains may differ)."""
+    header's integers and offsets, every filter's coefficients (header, sections, FIR taps: the
+    lanes read them from column 0, so the operators ``s^r`` must be the same; gains may differ) and
+    the zero pattern of ``G`` and ``H``."""
     c = np.asarray(col)
     ints = tuple(c[[_KIND, _N, _P, _DOBS, _NCHI, _NW, _NDR, _OBETA, _OKD, _OG, _OH, _OBLK, _OESO, _OSCR]])
     nw, oblk = int(c[_NW]), int(c[_OBLK])
@@ -193,7 +196,9 @@ def group_key(col: np.ndarray) -> tuple:
             n_sec, m, n_state = int(c[o]), int(c[o + 1]), int(c[o + 3])
             ot = o + _FILTER_HEADER + 6 * n_sec + n_state
             filt.append((o,) + tuple(c[o:o + _FILTER_HEADER + 6 * n_sec]) + tuple(c[ot:ot + m]))
-    return (c.size,) + ints + tuple(filt)
+    og, oh, ne = int(c[_OG]), int(c[_OH]), 3 + int(c[_NDR])
+    zeros = tuple(c[og:og + nw * nw] == 0.0) + tuple(c[oh:oh + nw * ne] == 0.0)
+    return (c.size,) + ints + tuple(filt) + zeros
 
 
 def _cascade(filters: tuple[FractionalFilter, ...], ts_s: float) -> FractionalFilter:

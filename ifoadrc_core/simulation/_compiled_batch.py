@@ -86,17 +86,17 @@ def _lti_lanes(Cs, Ps, src, n_live, r, d, Y, U, c0, c1):
         for k in range(N):
             for lane in range(L):
                 y[lane] = P[ox, lane]
-            structured_sample(C, r[k], y, no_dr, False, u, t)
+            structured_sample(C, r[k], y, no_dr, False, u)
             for lane in range(live):
                 Y[src[ch, lane], k] = y[lane]
                 U[src[ch, lane], k] = u[lane]
-            # x <- Phi x + Gamma (b u + d), each row summed left to right from 0.0 (lti_advance's order)
+            # x <- Phi x + Gamma (b u + d), each row summed left to right (lti_advance's order)
             for lane in range(L):
                 t[lane] = P[ob, lane] * u[lane] + d[src[ch, lane], k]
             for i in range(m):
                 for lane in range(L):
-                    P[on + i, lane] = 0.0
-                for j in range(m):
+                    P[on + i, lane] = P[1 + i * m, lane] * P[ox, lane]
+                for j in range(1, m):
                     for lane in range(L):
                         P[on + i, lane] += P[1 + i * m + j, lane] * P[ox + j, lane]
                 for lane in range(L):
@@ -202,11 +202,14 @@ def _split(n_items: int, threads: int | None) -> list[tuple[int, int]]:
     return [(cuts[i], cuts[i + 1]) for i in range(n)]
 
 
-def _run_shares(fn, args: tuple, shares: list[tuple[int, int]]) -> None:
-    if len(shares) == 1:
-        fn(*args, *shares[0])
+def _run_shares(fn, args: tuple, shares: list[tuple[int, int]], threads: int | None = None) -> None:
+    """``fn(*args, a, b)`` for every share, the shares taken in turn by up to ``threads`` threads."""
+    n = max(1, min(threads or os.cpu_count() or 1, len(shares)))
+    if n == 1:
+        for a, b in shares:
+            fn(*args, a, b)
         return
-    with ThreadPoolExecutor(len(shares)) as pool:
+    with ThreadPoolExecutor(n) as pool:
         for f in [pool.submit(fn, *args, a, b) for a, b in shares]:
             f.result()
 
@@ -217,7 +220,8 @@ def run_loop(cbufs, pbufs, b, r, d, Y, U, threads: int | None = None) -> None:
 
 
 def run_lanes(groups, r, d, Y, U, threads: int | None = None) -> None:
-    """:func:`_lti_lanes` over every group of :func:`pack_lanes`, its chunks split over the cores."""
+    """:func:`_lti_lanes` over every group of :func:`pack_lanes`, its chunks shared by one thread per core."""
     loop = entry(_lti_lanes, _LANES_SIG)
     for Cs, Ps, src, n_live in groups:
-        _run_shares(loop, (Cs, Ps, src, n_live, r, d, Y, U), _split(Cs.shape[0], threads))
+        # one chunk per task: a thread that other processes slow down takes fewer chunks
+        _run_shares(loop, (Cs, Ps, src, n_live, r, d, Y, U), [(c, c + 1) for c in range(Cs.shape[0])], threads)
