@@ -5,14 +5,15 @@ Prints a Markdown table.
 
     .venv/bin/python bench/bench_controllers.py            # full (about a minute)
     .venv/bin/python bench/bench_controllers.py --quick    # smaller repeats
+    .venv/bin/python bench/bench_controllers.py --batch-only --batch-threads 1   # the batch on one thread
 
 Baselines: the former pure-Python engine (``ADRCController(cfg, engine="auto")``: generated float
 code for K <= 8, the fused numpy product above; ``controllers/_reference``), naive numpy stepping,
 pyadrc 0.6.1's ``StateSpace`` (IO only) and, for the batch, ``BatchADRC`` + ``BatchLTIPlant``.
 
 Targets (issue 15 item 3): IFO-ADRC step <= 0.5x the Python engine's time; IO-ADRC step >= 5x
-faster than pyadrc's StateSpace; compiled batch closed loop >= 3x the BatchADRC closed loop
-(scenario-steps/s, both cores).
+faster than pyadrc's StateSpace; compiled batch closed loop (the structured kernel of
+``run_lti_batch``) >= 3x the BatchADRC closed loop (scenario-steps/s, both cores).
 """
 from __future__ import annotations
 
@@ -148,13 +149,11 @@ def time_per_call(step, ys: list[float], n_block: int) -> float:
 # ----------------------------------------------------------------------------- batch
 
 def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block: int):
-    """Closed-loop batch run; returns (controller-only, closed-loop) median (best) scenario-steps/s over
-    blocks, and the closed loop's scenario-steps per CPU-second of the process (all its threads)."""
+    """Closed-loop batch run; returns (controller-only, closed-loop) median (best) scenario-steps/s over blocks."""
     S = bat.S
     r = np.ones(S)
     ctrl_rates, loop_rates = [], []
     gc.disable()
-    cpu0 = time.process_time()
     try:
         for _ in range(0, n_steps, block):
             t_ctrl = 0.0
@@ -169,16 +168,15 @@ def batch_closed_loop(bat: BatchADRC, plants: BatchLTIPlant, n_steps: int, block
             ctrl_rates.append(S * block / t_ctrl)
     finally:
         gc.enable()
-    cpu = S * n_steps / (time.process_time() - cpu0)
-    return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates)), cpu
+    return (statistics.median(ctrl_rates), max(ctrl_rates)), (statistics.median(loop_rates), max(loop_rates))
 
 
-def compiled_batch_rate(cfgs, params, n_steps: int, block: int, kernel: str) -> tuple[float, float, float]:
+def compiled_batch_rate(cfgs, params, n_steps: int, block: int, kernel: str,
+                        threads: int | None = None) -> tuple[float, float]:
     """Scenario-steps/s of the compiled closed loop on all cores (``run_lti_batch``'s kernels,
     ``kernel`` "structured" or "dense"): median (best) over blocks of ``block`` samples of one
     n_steps run, each block a call that continues the scenarios' state (as ``batch_closed_loop``
-    times blocks), and scenario-steps per CPU-second of the process (all threads); after one warm-up
-    run that compiles or loads the kernel, packing excluded."""
+    times blocks); after one warm-up run that compiles or loads the kernel, packing excluded."""
     from ifoadrc_core.simulation import _compiled_batch as cb
 
     cb.run_lti_batch(cfgs[:2], params[:2], 10, kernel=kernel)
@@ -188,19 +186,18 @@ def compiled_batch_rate(cfgs, params, n_steps: int, block: int, kernel: str) -> 
         pbufs = cb._stack([LTIPlant(p)._buf for p in params])
         b = np.array([p.b for p in params])
     else:
-        groups = cb.pack_lanes(cfgs, params)
+        groups = cb.pack_lanes(cfgs, params, threads=threads)
     r, d = np.ones(block), np.zeros((S, block))
     out = []
-    cpu0 = time.process_time()
     for _ in range(0, n_steps, block):
         Y, U = np.zeros((S, block)), np.zeros((S, block))
         t0 = time.perf_counter()
         if kernel == "dense":
-            cb.run_loop(cbufs, pbufs, b, r, d, Y, U)
+            cb.run_loop(cbufs, pbufs, b, r, d, Y, U, threads)
         else:
-            cb.run_lanes(groups, r, d, Y, U)
+            cb.run_lanes(groups, r, d, Y, U, threads)
         out.append(S * block / (time.perf_counter() - t0))
-    return statistics.median(out), max(out), S * block * len(out) / (time.process_time() - cpu0)
+    return statistics.median(out), max(out)
 
 
 def replay_rate(step_fn, Y: np.ndarray, block: int) -> float:
@@ -226,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--kinds", default="io,fo,ifo", help="comma-separated algorithms (default io,fo,ifo)")
     ap.add_argument("--batch-only", action="store_true", help="only the batch table (skip the single steps)")
+    ap.add_argument("--batch-threads", type=int, default=None,
+                    help="threads of the compiled batch (default: one per CPU)")
     args = ap.parse_args(argv)
     n_block = 100
     n_samples = 8000 if args.quick else 24000
@@ -259,16 +258,19 @@ def main(argv: list[str] | None = None) -> int:
             t_py = time_per_call(PythonComposed(real).step, third, n_block)
             t_pyadrc = time_per_call(pyadrc_step(cfg), third, n_block) if kind == "io" else float("nan")
             single[kind] = (t_ours, t_former, t_pyadrc)
-            print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} (best {best:.2f}) | {t_former:.2f} ({former.engine}) | "
+            print(f"| {kind.upper()}-ADRC | {real.K} | {t_ours:.2f} (best {best:.2f}) | "
+                  f"{t_former:.2f} ({former.engine}) | "
                   f"{t_ours / t_former:.2f}x | {t_naive:.2f} | {t_filt:.2f} | {t_py:.2f} | "
                   + (f"{t_pyadrc:.2f} | {t_pyadrc / t_ours:.1f}x |" if kind == "io" else "- | - |"))
         if "ifo" in single:
             t_ours, t_former, _ = single["ifo"]
-            print(f"\nIFO-ADRC step target <= 0.5x the Python engine: {'met' if t_ours <= 0.5 * t_former else 'NOT met'} "
+            met = "met" if t_ours <= 0.5 * t_former else "NOT met"
+            print(f"\nIFO-ADRC step target <= 0.5x the Python engine: {met} "
                   f"({t_ours / t_former:.2f}x: {t_ours:.2f} vs {t_former:.2f} us)")
         if "io" in single:
             t_ours, _, t_pyadrc = single["io"]
-            print(f"IO-ADRC step target >= 5x faster than pyadrc StateSpace: {'met' if t_pyadrc >= 5 * t_ours else 'NOT met'} "
+            met = "met" if t_pyadrc >= 5 * t_ours else "NOT met"
+            print(f"IO-ADRC step target >= 5x faster than pyadrc StateSpace: {met} "
                   f"({t_pyadrc / t_ours:.1f}x: {t_ours:.2f} vs {t_pyadrc:.2f} us)\n")
 
     S = args.scenarios
@@ -279,8 +281,9 @@ def main(argv: list[str] | None = None) -> int:
           f"and plants (a_o x [0.5, 2], b x [0.8, 1]: the IFO loop is unstable for b > 1.063 b0), "
           f"scenario-steps/s\n")
     print(f"Closed-loop unit step, {n_steps} samples in blocks of {block}: median (best) block; the per-scenario "
-          f"loop and the dense engine replay the recorded measurements; the compiled loops run on all cores "
-          f"({os.cpu_count()} threads) in blocks of {10 * block} samples (the structured one {n_comp} samples).\n")
+          f"loop and the dense engine replay the recorded measurements; the compiled loops run on "
+          f"{args.batch_threads or os.cpu_count()} threads in blocks of {10 * block} samples (the structured one "
+          f"{n_comp} samples).\n")
     print("| algorithm | BatchADRC (auto): controller | closed loop incl. BatchLTIPlant | dense engine | "
           "per-scenario loop (100 ADRCController) | compiled dense (O(K^2)) | compiled structured (run_lti_batch) | "
           "structured / BatchADRC closed loop |")
@@ -299,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
             plants.step(bat.step(np.ones(S), Y[k]))
         bat.reset()
         plants.reset()
-        r_ctrl, r_loop, cpu_loop = batch_closed_loop(bat, plants, n_steps, block)
+        r_ctrl, r_loop = batch_closed_loop(bat, plants, n_steps, block)
         dense = BatchADRC(cfgs, engine="dense")
         r_dense = replay_rate(dense.step, Y[:max(n_steps // 4, block)], block)
         ctrls = [ADRCController(c) for c in cfgs[:100]]
@@ -309,24 +312,18 @@ def main(argv: list[str] | None = None) -> int:
             return [c.step(1.0, yi) for c, yi in zip(ctrls, y.tolist())]
 
         r_loop_sc = replay_rate(loop, Ys, block)
-        r_cdense = compiled_batch_rate(cfgs, params, n_steps, 10 * block, "dense")
-        r_comp = compiled_batch_rate(cfgs, params, n_comp, 10 * block, "structured")
-        rates[kind] = (r_loop[0], r_comp[0], cpu_loop, r_comp[2])
+        r_cdense = compiled_batch_rate(cfgs, params, n_steps, 10 * block, "dense", args.batch_threads)
+        r_comp = compiled_batch_rate(cfgs, params, n_comp, 10 * block, "structured", args.batch_threads)
+        rates[kind] = (r_loop[0], r_comp[0])
         f = lambda m: f"{m[0]:.3g} ({m[1]:.3g})"  # noqa: E731
         print(f"| {kind.upper()}-ADRC | {f(r_ctrl)} | {f(r_loop)} | {f(r_dense)} | {f(r_loop_sc)} | {f(r_cdense)} | "
               f"{f(r_comp)} | {r_comp[0] / r_loop[0]:.1f}x |")
     print(f"\nload average at the end {__import__('os').getloadavg()[0]:.2f} (other processes share the CPUs: "
           f"compare the columns of one run, not runs)")
-    print("\nPer CPU-second of the process (all its threads; less sensitive to other load than the medians):\n")
-    print("| algorithm | BatchADRC closed loop | compiled structured | structured / BatchADRC |")
-    print("|---|---|---|---|")
-    for k, (_, _, cb_, cs_) in rates.items():
-        print(f"| {k.upper()}-ADRC | {cb_:.3g} | {cs_:.3g} | {cs_ / cb_:.1f}x |")
-    ok = all(c >= 3.0 * b for b, c, _, _ in rates.values())
-    print(f"\nbatch target: compiled structured closed loop >= 3x the BatchADRC closed loop (median blocks, "
-          f"wall clock): {'met' if ok else 'NOT met'} ("
-          + ", ".join(f"{k.upper()} {c / b:.1f}x" for k, (b, c, _, _) in rates.items()) + "; per CPU-second "
-          + ", ".join(f"{k.upper()} {cs_ / cb_:.1f}x" for k, (_, _, cb_, cs_) in rates.items()) + ")")
+    ok = all(c >= 3.0 * b for b, c in rates.values())
+    print(f"\nbatch target: compiled structured closed loop >= 3x the BatchADRC closed loop (median blocks): "
+          f"{'met' if ok else 'NOT met'} ("
+          + ", ".join(f"{k.upper()} {c / b:.1f}x" for k, (b, c) in rates.items()) + ")")
     return 0
 
 
