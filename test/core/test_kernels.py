@@ -293,6 +293,20 @@ def test_structured_batch_lanes_are_independent():
         np.testing.assert_array_equal(U[s], u1[0])
 
 
+def test_compiled_lti_batch_refuses_bad_input_in_one_line():
+    """Each refusal names the parameter, the value and the rule."""
+    from ifoadrc_core.simulation._compiled_batch import run_lti_batch
+
+    cfg, p = config("io", "irid", "faithful"), LTIPlantParams(a=(0.0, A_O), b=B0, ts_s=TS)
+    for kwargs, text in (({"kernel": "modal"}, "kernel='modal' is out of range"),
+                         ({"n_samples": 0}, "n_samples=0 is out of range"),
+                         ({"plants": [p, p]}, "plants of length 2 is out of range")):
+        args = {"controllers": [cfg], "plants": [p], "n_samples": 10, **kwargs}
+        with pytest.raises(ValueError, match=text) as err:
+            run_lti_batch(**args)
+        assert "\n" not in str(err.value)
+
+
 def test_cache_dir_next_to_the_sources_else_user_cache_else_none(monkeypatch, tmp_path):
     """The kernel cache: in the package's __pycache__ when writable, else $XDG_CACHE_HOME/ifoadrc/numba
     (read-only install prefix), else no cache; NUMBA_CACHE_DIR wins; always under a hash of the kernel
