@@ -41,7 +41,7 @@ def _section_order(sec: np.ndarray) -> int:
 
 @jit
 def cascade_step(buf, x):
-    """One sample y[n] = H(z) x[n] through the packed filter ``buf`` (layout: ``FractionalFilter._pack``).
+    """One sample y[n] = H(z) x[n] through the packed filter ``buf`` (layout: ``FractionalFilter._build_step``).
 
     FIR part (GL): the ring of the last M inputs, y = sum_j w_j x[n-j]. Then each section in
     transposed direct form II, the operation order of ``scipy.signal.sosfilt``:
@@ -85,6 +85,80 @@ def cascade_step(buf, x):
             k += 1
         x = y
     return buf[4] * x
+
+
+@jit
+def cascade_step_lanes(C, o, x, free):
+    """:func:`cascade_step` of L filters packed column-wise in ``C[o:, l]`` (each column a
+    :func:`cascade_step` buffer) that share their coefficients (read from column 0; states and FIR
+    rings per column), inputs ``x[l]``: the same operations per filter, in the same order. ``x`` is
+    overwritten with the outputs; ``free[l]`` receives the next sample's output for a zero input (the
+    free response of the updated states, ``F`` of the next sample: linearity gives its output
+    ``F + D x``, ``D = gain w_0 prod b0``), accumulated along the same loops:
+
+        FIR:      F = sum_{j >= 1} w_j x[n+1-j]
+        sections: F = b0 F + s1'   (s1' the updated state; zeroth-order: F = b0 F)
+        gain:     F = gain F
+    """
+    L = x.shape[0]
+    n_sec = int(C[o, 0])
+    m = int(C[o + 1, 0])
+    oc = o + _HEADER
+    os_ = oc + 6 * n_sec
+    ot = os_ + int(C[o + 3, 0])
+    for lane in range(L):
+        free[lane] = 0.0
+    if m > 0:
+        oring = ot + m
+        i = int(C[o + 2, 0]) - 1
+        if i < 0:
+            i = m - 1
+        for lane in range(L):
+            C[oring + i, lane] = x[lane]
+            C[oring + i + m, lane] = x[lane]
+            C[o + 2, lane] = i
+            x[lane] = 0.0
+        for j in range(m - 1):  # x[n-j] is x[(n+1)-(j+1)] of the next sample
+            w, w_next = C[ot + j, 0], C[ot + j + 1, 0]
+            for lane in range(L):
+                xr = C[oring + i + j, lane]
+                x[lane] += w * xr
+                free[lane] += w_next * xr
+        w = C[ot + m - 1, 0]
+        for lane in range(L):
+            x[lane] += w * C[oring + i + m - 1, lane]
+    k = os_ + (m - 1 if m > 0 else 0)
+    for q in range(n_sec):
+        c = oc + 6 * q
+        b0, b1, b2, a1, a2, order = C[c, 0], C[c + 1, 0], C[c + 2, 0], C[c + 3, 0], C[c + 4, 0], C[c + 5, 0]
+        if order == 0.0:
+            for lane in range(L):
+                x[lane] = b0 * x[lane]
+                free[lane] = b0 * free[lane]
+            continue
+        if order == 2.0:
+            for lane in range(L):
+                xl = x[lane]
+                yl = b0 * xl + C[k, lane]
+                s1 = b1 * xl - a1 * yl + C[k + 1, lane]
+                C[k, lane] = s1
+                C[k + 1, lane] = b2 * xl - a2 * yl
+                x[lane] = yl
+                free[lane] = b0 * free[lane] + s1
+            k += 2
+        else:
+            for lane in range(L):
+                xl = x[lane]
+                yl = b0 * xl + C[k, lane]
+                s1 = b1 * xl - a1 * yl
+                C[k, lane] = s1
+                x[lane] = yl
+                free[lane] = b0 * free[lane] + s1
+            k += 1
+    g = C[o + 4, 0]
+    for lane in range(L):
+        x[lane] = g * x[lane]
+        free[lane] = g * free[lane]
 
 
 _HEADER = 5  # n_sec, M (FIR taps, 0: none), ring position, state dimension (incl. FIR), gain
