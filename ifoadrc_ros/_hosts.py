@@ -6,12 +6,14 @@ Controller side (``step(t_s, values, reference) -> command values``):
 * :class:`ADRCHost` - LTI plant of Section V: ``ifoadrc_core.controllers.ADRCController``,
   ``u = ctrl.step(r, y)`` every tick.
 
-Plant side (``measure() -> values``, ``step(command values | None)``):
+Plant side (``measure() -> values``, ``step(command values | None)``, ``joint() -> (position,
+velocity, effort)`` of the true state for ``joint_states``):
 * :class:`PMSMPlantHost` - ``ifoadrc_core.plants.PMSM``; ``None`` = inverter disabled.
 * :class:`LTIPlantHost` - ``ifoadrc_core.plants.LTIPlant``; ``None`` = no actuation (u = 0).
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from ifoadrc_core.controllers import ADRCController
@@ -165,6 +167,12 @@ class PMSMPlantHost:
         m = self.model.measure()
         return m.angle_rad, m.speed_rpm, m.speed_raw_rpm, m.i_d_A, m.i_q_A
 
+    def joint(self) -> tuple[float, float, float]:
+        """The shaft at the present tick: true cumulative mechanical angle (rad), true mechanical
+        speed (rad/s), electromagnetic torque T_e = 1.5 p (psi_f i_q + (L_d - L_q) i_d i_q) (N·m)."""
+        m = self.model
+        return m.angle_rad, m.omega_m_rad_s, m.torque_N_m
+
     def command(self, names: tuple[str, ...], values) -> Any:
         cls = self.commands.get(names)
         if cls is None:
@@ -214,6 +222,13 @@ class LTIPlantHost:
 
     def measure(self) -> tuple[float]:
         return (self.model.output,)
+
+    def joint(self) -> tuple[float, float, float]:
+        """The plant state at the present tick: y and dy/dt (the plant's own units, not rad), and
+        NaN for the effort (the model has no torque; NaN is what ``joint_state_broadcaster``
+        sends for an interface a joint lacks)."""
+        y, dy = self.model.state[:2]
+        return float(y), float(dy), math.nan
 
     def command(self, names: tuple[str, ...], values) -> float:
         if names != _LTI_U:

@@ -1,7 +1,8 @@
 """``plant`` node: the PMSM simulator (``ifoadrc_core.plants.PMSM``; or the Section V LTI plant
 ``ifoadrc_core.plants.LTIPlant`` with ``plant:=lti``) behind the stack's topics.
 
-Per plant step it publishes one ``measurement`` (JointState, stamp t_k = k·ts) and ``/clock``,
+Per plant step it publishes one ``measurement`` (JointState, stamp t_k = k·ts) and ``/clock``
+(every N-th step also the standard ``joint_states``: ``ifoadrc_ros.joint_states``),
 and applies the ``command`` stamped for that measurement: the in-process engine's tick
 ``m = plant.measure(); c = controller(m, r(t_k)); plant.step(c)`` split over two processes.
 When to step, which command to apply and the lockstep / realtime rules are
@@ -42,8 +43,9 @@ from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
+from .joint_states import JointStatePublisher
 from .parameters import candidate
-from .plant_params import CORE_NAMES, PLANT_SPECS, kind_reason, plant_host
+from .plant_params import CORE_NAMES, PLANT_SPECS, joint_states_reason, kind_reason, plant_host
 from .timing import EXIT_TIMEOUT, PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
@@ -70,6 +72,7 @@ class PlantNode(Node, PlantPort):
         self.host = plant_host(v)
         plant_host(v).step(None)  # load the step's kernels now (scratch copy), not at the first tick
         self.timing = PlantTiming(self.host, v, self)
+        self.joints = JointStatePublisher(self, self.host, v, self.timing.ts_ns)  # every N-th step
         self._codec = JointStateCodec(self.host.out_names, self.host.frame)
         self._cmd_codecs: dict[tuple[str, ...], JointStateCodec] = {}
         self._guard = InputGuard("command")  # counts and log rate; a bad command is never applied
@@ -113,7 +116,7 @@ class PlantNode(Node, PlantPort):
     # ------------------------------------------------------------------ parameters
     def _validate(self, params) -> SetParametersResult:
         cand, reason = candidate(self._specs, self._values, params)
-        reason = reason or kind_reason(self._values["plant"], [p.name for p in params])
+        reason = reason or kind_reason(self._values["plant"], [p.name for p in params]) or joint_states_reason(cand)
         if reason:
             return SetParametersResult(successful=False, reason=reason)
         try:
@@ -137,6 +140,7 @@ class PlantNode(Node, PlantPort):
                 if p.name in CORE_NAMES:
                     core[CORE_NAMES[p.name]] = self._values[p.name]
             self.timing.parameters_changed(core, paused_set=any(p.name == "paused" for p in params))
+            self.joints.configure(self._values)
 
     # ------------------------------------------------------------------ messages
     def _decode_command(self, data: bytes):
@@ -183,6 +187,7 @@ class PlantNode(Node, PlantPort):
     def send_measurement(self, sec: int, nanosec: int, values: tuple[float, ...]) -> None:
         self._data = self._codec.encode(sec, nanosec, values)
         self._send_meas(self._data)
+        self.joints.step(sec, nanosec)
 
     def resend_measurement(self) -> None:
         self._send_meas(self._data)
@@ -247,11 +252,12 @@ class PlantNode(Node, PlantPort):
             self._rt_thread.join(timeout=2.0)
         if self.timing.started and not self.timing.reported:
             self.get_logger().info(self.timing.report("stopped"))
-        transport.flush([self._meas_pub, self._clock_pub], timeout_s=5.0)
+        transport.flush([self._meas_pub, self._clock_pub, self.joints.publisher], timeout_s=5.0)
 
 
-SUMMARY = ("Plant simulator (PMSM, or the Section V LTI plant with plant:=lti): publishes 'measurement' and "
-           "/clock, applies the 'command' stamped for each measurement (lockstep) or the newest one (realtime).")
+SUMMARY = ("Plant simulator (PMSM, or the Section V LTI plant with plant:=lti): publishes 'measurement', "
+           "'joint_states' and /clock, applies the 'command' stamped for each measurement (lockstep) or the newest "
+           "one (realtime).")
 
 
 def main(argv: list[str] | None = None) -> int:

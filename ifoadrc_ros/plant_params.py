@@ -16,13 +16,26 @@ from ifoadrc_core.plants import PMSMParams, SensorParams
 from ._hosts import LTIPlantHost, PMSMPlantHost
 from .parameters import Spec
 
-__all__ = ["PLANT_SPECS", "CORE_NAMES", "plant_models", "plant_host", "SAFE_COMMANDS", "kind_reason"]
+__all__ = ["PLANT_SPECS", "CORE_NAMES", "plant_models", "plant_host", "SAFE_COMMANDS", "kind_reason",
+           "JOINT_STATE_SPECS", "joint_states_every", "joint_states_reason"]
 
 _M = MOTOR_60ST_M00630C
 _MOTOR = (("rs_ohm", "ohm"), ("ld_H", "H"), ("lq_H", "H"), ("psi_f_Wb", "Wb"), ("j_kg_m2", "kg*m^2"),
           ("b_N_m_s", "N*m*s/rad"), ("coulomb_N_m", "N*m"), ("u_dc_V", "V"))
 #: what the plant applies after a lockstep timeout (see ``ifoadrc_ros.timing``)
 SAFE_COMMANDS = ("inverter_off", "zero_voltage", "hold_last")
+#: largest relative difference between ``joint_states.rate_hz`` and the decimated rate it gives
+JOINT_RATE_TOLERANCE = 0.01
+
+#: the ``joint_states`` topic (``ifoadrc_ros.joint_states``): the true shaft as a ros2_control
+#: ``joint_state_broadcaster`` publishes a joint
+JOINT_STATE_SPECS: tuple[Spec, ...] = (
+    Spec("joint_states.rate_hz", 100.0, "rate of joint_states in plant time: every N-th plant step, "
+         "N = round(rate_hz / joint_states.rate_hz) (0 = off; live)", "Hz", 0.0, 100000.0,
+         constraints="0, or within 1 % of rate_hz / N for an integer N >= 1"),
+    Spec("joint_states.joint_name", "motor_shaft", "name of the shaft joint in joint_states (as in the robot's "
+         "URDF / ros2_control configuration)", read_only=True, constraints="non-empty"),
+)
 
 PLANT_SPECS: tuple[Spec, ...] = (
     Spec("plant", "pmsm", "plant model: the PMSM, or the LTI plant b/(s^2 + a_1 s + a_0) of Section V",
@@ -65,6 +78,7 @@ PLANT_SPECS: tuple[Spec, ...] = (
     Spec("lockstep.on_timeout", "continue", "after a timeout: continue (the node still exits with code 3 at the end), or stop the "
          "node at once (exit code 3)",
          choices=("continue", "stop")),
+    *JOINT_STATE_SPECS,
 )
 
 #: live parameter -> keyword of the plant host's ``reconfigure`` (``PMSM.reconfigure`` names)
@@ -140,4 +154,49 @@ def kind_reason(plant: str, names) -> str | None:
     if plant == "pmsm" and "lti.disturbance" in names:
         return ("lti.disturbance is not allowed: it applies to plant=lti only; this plant is pmsm "
                 "(its load is load_torque_N_m)")
+    return None
+
+
+def joint_states_every(plant_rate_hz: float, rate_hz: float) -> int:
+    """Plant steps per ``joint_states`` message.
+
+    Parameters
+    ----------
+    plant_rate_hz : float
+        The plant's ``rate_hz``.
+    rate_hz : float
+        ``joint_states.rate_hz`` (0: off).
+
+    Returns
+    -------
+    int
+        N = round(plant_rate_hz / rate_hz), at least 1; 0 when ``rate_hz`` is 0.
+    """
+    return 0 if rate_hz <= 0.0 else max(1, round(plant_rate_hz / rate_hz))
+
+
+def joint_states_reason(v: Mapping[str, Any]) -> str | None:
+    """Why the ``joint_states.*`` values of ``v`` are refused.
+
+    Parameters
+    ----------
+    v : mapping of str to Any
+        Values of every parameter of :data:`PLANT_SPECS`.
+
+    Returns
+    -------
+    str or None
+        One line naming the parameter, its value and the rule; None when allowed. The rate must be
+        0 or within :data:`JOINT_RATE_TOLERANCE` of a decimated plant rate ``rate_hz / N``.
+    """
+    if not v["joint_states.joint_name"].strip():
+        return (f"joint_states.joint_name={v['joint_states.joint_name']!r} is not allowed: the joint needs a "
+                f"non-empty name")
+    rate, plant = float(v["joint_states.rate_hz"]), float(v["rate_hz"])
+    every = joint_states_every(plant, rate)
+    if every and abs(plant / every - rate) > JOINT_RATE_TOLERANCE * rate:
+        near = sorted({plant / n for n in (max(1, int(plant // rate)), int(plant // rate) + 1)}, reverse=True)
+        return (f"joint_states.rate_hz={rate!r} is not allowed: joint_states are sent every N-th step of the "
+                f"{plant:g} Hz plant, so the rate must be 0 or within 1 % of {plant:g}/N Hz for an integer N >= 1 "
+                f"(nearest: {' or '.join(f'{r:.6g}' for r in near)} Hz)")
     return None

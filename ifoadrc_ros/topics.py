@@ -15,12 +15,13 @@ topic                     type                         publisher -> subscribers
 ``command``               sensor_msgs/msg/JointState   controller -> plant (one per measurement)
 ``speed_ref``             std_msgs/msg/Float64         user/experiment -> controller (r/min)
 ``estimates``             sensor_msgs/msg/JointState   controller (every speed-loop sample)
+``joint_states``          sensor_msgs/msg/JointState   plant (``joint_states.rate_hz``, 100 Hz)
 ``/clock``                rosgraph_msgs/msg/Clock      plant (simulation time, 1 kHz)
 ``/diagnostics``          diagnostic_msgs/msg/         plant, controller (1 Hz summaries)
                           DiagnosticArray
 ========================  ===========================  =========================================
 
-Field mappings (every JointState: ``name[i]`` names the quantity, ``position[i]`` holds its value
+Field mappings (every loop JointState: ``name[i]`` names the quantity, ``position[i]`` holds its value
 in the unit its name ends with; ``velocity`` and ``effort`` are empty):
 
 * ``measurement``: ``header.stamp`` = sample time t_k = k·ts (simulation time), ``frame_id`` =
@@ -35,12 +36,17 @@ in the unit its name ends with; ``velocity`` and ``effort`` are empty):
   ``i_q_ref_A`` (PMSM), ``speed_ref_rpm`` (reference used), ``param_seq`` (count of parameter
   sets applied so far), ``compute_us`` (wall time of the controller callback), ``period_us``
   (wall time since the previous measurement).
+* ``joint_states``: the standard joint topic (``ifoadrc_ros.joint_states``), the one JointState
+  here whose fields mean what the message definition says: stamp t_k of a measurement,
+  ``frame_id`` = plant kind, ``name`` = [``joint_states.joint_name``]; PMSM ``position`` true
+  cumulative mechanical angle (rad), ``velocity`` true mechanical speed (rad/s), ``effort``
+  electromagnetic torque (N·m); LTI ``position`` y, ``velocity`` dy/dt, ``effort`` NaN.
 * ``/clock``: the simulated time of the latest measurement, at ``clock_rate_hz`` (plant).
 """
 from __future__ import annotations
 
 __all__ = [
-    "MEASUREMENT", "COMMAND", "SPEED_REF", "ESTIMATES", "CLOCK", "DIAGNOSTICS",
+    "MEASUREMENT", "COMMAND", "SPEED_REF", "ESTIMATES", "JOINT_STATES", "CLOCK", "DIAGNOSTICS",
     "TOPIC_TYPES", "recorder_topics", "stack_clock",
 ]
 
@@ -48,6 +54,7 @@ MEASUREMENT = "measurement"
 COMMAND = "command"
 SPEED_REF = "speed_ref"
 ESTIMATES = "estimates"
+JOINT_STATES = "joint_states"
 CLOCK = "/clock"
 DIAGNOSTICS = "/diagnostics"
 
@@ -57,6 +64,7 @@ TOPIC_TYPES: dict[str, str] = {
     COMMAND: "sensor_msgs/msg/JointState",
     SPEED_REF: "std_msgs/msg/Float64",
     ESTIMATES: "sensor_msgs/msg/JointState",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
     CLOCK: "rosgraph_msgs/msg/Clock",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

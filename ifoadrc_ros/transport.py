@@ -13,13 +13,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from .topics import CLOCK, COMMAND, DIAGNOSTICS, ESTIMATES, MEASUREMENT, SPEED_REF
+from .topics import CLOCK, COMMAND, DIAGNOSTICS, ESTIMATES, JOINT_STATES, MEASUREMENT, SPEED_REF
 
 __all__ = ["TOPIC_CLASS", "LOOP_QOS", "raw_publisher", "flush"]
 
 #: topic -> rclpy message class.
 TOPIC_CLASS = {MEASUREMENT: JointState, COMMAND: JointState, SPEED_REF: Float64, ESTIMATES: JointState,
-               CLOCK: Clock, DIAGNOSTICS: DiagnosticArray}
+               JOINT_STATES: JointState, CLOCK: Clock, DIAGNOSTICS: DiagnosticArray}
 
 #: QoS of the loop topics: reliable, volatile, keep last 5000. Lockstep has one message in flight
 #: between plant and controller; the depth is the backlog a slower extra subscriber (recorder,
