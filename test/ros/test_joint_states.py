@@ -75,6 +75,21 @@ def test_lti_host_joint_is_y_and_its_derivative_without_effort():
     assert math.isnan(effort)
 
 
+def test_topic_name_is_relative_so_a_namespace_applies(ros_env):
+    import rclpy
+    from rclpy.task import Future
+
+    from ifoadrc_ros.plant import PlantNode
+
+    rclpy.init(args=[])
+    try:
+        node = PlantNode(Future(), namespace="stack_a")
+        assert node.joints.publisher.topic_name == "/stack_a/joint_states"
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
 def _joint_rows(col, topic="joint_states"):
     """(stamp ns, frame, names, position, velocity, effort) of every message, sorted by stamp."""
     from ifoadrc_ros.cdr import parse_joint_state
