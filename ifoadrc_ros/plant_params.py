@@ -17,7 +17,7 @@ from ._hosts import LTIPlantHost, PMSMPlantHost
 from .parameters import Spec
 
 __all__ = ["PLANT_SPECS", "CORE_NAMES", "plant_models", "plant_host", "SAFE_COMMANDS", "kind_reason",
-           "JOINT_STATE_SPECS", "joint_states_every", "joint_states_reason"]
+           "JOINT_STATE_SPECS", "JOINT_RATE_TOLERANCE", "joint_states_every", "joint_states_reason"]
 
 _M = MOTOR_60ST_M00630C
 _MOTOR = (("rs_ohm", "ohm"), ("ld_H", "H"), ("lq_H", "H"), ("psi_f_Wb", "Wb"), ("j_kg_m2", "kg*m^2"),
@@ -32,7 +32,7 @@ JOINT_RATE_TOLERANCE = 0.01
 JOINT_STATE_SPECS: tuple[Spec, ...] = (
     Spec("joint_states.rate_hz", 100.0, "rate of joint_states in plant time: every N-th plant step, "
          "N = round(rate_hz / joint_states.rate_hz) (0 = off; live)", "Hz", 0.0, 100000.0,
-         constraints="0, or within 1 % of rate_hz / N for an integer N >= 1"),
+         constraints=f"0, or within {100 * JOINT_RATE_TOLERANCE:g} % of rate_hz / N for an integer N >= 1"),
     Spec("joint_states.joint_name", "motor_shaft", "name of the shaft joint in joint_states (as in the robot's "
          "URDF / ros2_control configuration)", read_only=True, constraints="non-empty"),
 )
@@ -197,6 +197,7 @@ def joint_states_reason(v: Mapping[str, Any]) -> str | None:
     if every and abs(plant / every - rate) > JOINT_RATE_TOLERANCE * rate:
         near = sorted({plant / n for n in (max(1, int(plant // rate)), int(plant // rate) + 1)}, reverse=True)
         return (f"joint_states.rate_hz={rate!r} is not allowed: joint_states are sent every N-th step of the "
-                f"{plant:g} Hz plant, so the rate must be 0 or within 1 % of {plant:g}/N Hz for an integer N >= 1 "
+                f"{plant:g} Hz plant, so the rate must be 0 or within {100 * JOINT_RATE_TOLERANCE:g} % of "
+                f"{plant:g}/N Hz for an integer N >= 1 "
                 f"(nearest: {' or '.join(f'{r:.6g}' for r in near)} Hz)")
     return None
