@@ -164,6 +164,8 @@ def run_nodes(factory: Callable[[Future], Sequence[Node]], argv: Sequence[str] |
     nodes: list[Node] = []
     ex = None
     try:
+        if STOP.is_set():  # a signal during the imports and rclpy.init: no node to build
+            return 0
         try:
             nodes = list(factory(stop))
         except ROS_INPUT_ERRORS as exc:

@@ -56,6 +56,34 @@ def _bag_counts(bag_dir: Path) -> tuple[int | None, int | None]:
     return declared, found
 
 
+_FRAME = re.compile(r'^  File "([^"]+)"', re.M)
+_FLAG_INSTALLERS = ("ifoadrc_ros/__init__.py", "ifoadrc_ros/_signals.py")
+
+
+def before_flag(err: str) -> bool:
+    """Whether ``err`` is a KeyboardInterrupt raised before the stop flag was installed: in the
+    interpreter's start-up (site, runpy, imports) or while ``ifoadrc_ros/__init__`` installs it,
+    i.e. with no frame of the node's own code. Python's default SIGINT handler is in force until
+    then; nothing of the node has run (no bag is open), so such a run is counted apart, not failed."""
+    if not err.rstrip().endswith("KeyboardInterrupt"):
+        return False
+    own = [f for f in _FRAME.findall(err) if "/ifoadrc_ros/" in f.replace("\\", "/")]
+    return all(f.replace("\\", "/").endswith(_FLAG_INSTALLERS) for f in own)
+
+
+def _stacks(err: str, frames: int = 6) -> str:
+    """The innermost ``frames`` lines of each thread in a faulthandler dump (``err``)."""
+    out, block = [], []
+    for line in err.splitlines() + [""]:
+        if line.startswith(("Thread 0x", "Current thread 0x")) or not line.strip():
+            if block:
+                out += [block[0]] + block[1:frames + 1]
+            block = [line] if line.strip() else []
+        elif block:
+            block.append(line)
+    return "\n".join(out) or err[-2000:]
+
+
 def one_run(node: str, rng: random.Random, env: dict[str, str], workdir: Path, index: int) -> dict:
     """Start ``node``, signal it at a random moment (sometimes twice), check how it ended.
 
@@ -84,13 +112,21 @@ def one_run(node: str, rng: random.Random, env: dict[str, str], workdir: Path, i
     try:
         out, err = p.communicate(timeout=BOUND_S)
     except subprocess.TimeoutExpired:
-        os.killpg(p.pid, signal.SIGKILL)
-        out, err = p.communicate()
-        problem = f"hung: not exited {BOUND_S:g} s after the signal"
+        p.send_signal(signal.SIGABRT)  # PYTHONFAULTHANDLER: every thread's stack goes to stderr
+        try:
+            out, err = p.communicate(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            out, err = p.communicate()
+        os.killpg(p.pid, signal.SIGKILL) if p.poll() is None else None
+        problem = f"hung: not exited {BOUND_S:g} s after the signal; stacks:\n" + _stacks(err)
     exit_s = time.monotonic() - t_sig
+    early = False
     if not problem and "Traceback" in err:
-        problem = "traceback: " + err.strip().splitlines()[-1][:200]
-    if not problem and p.returncode not in (0, -signal.SIGINT, -signal.SIGTERM):
+        early = before_flag(err)
+        if not early:
+            problem = "traceback: " + err.strip().splitlines()[-1][:200]
+    if not problem and not early and p.returncode not in (0, -signal.SIGINT, -signal.SIGTERM):
         problem = f"exit code {p.returncode}: {err.strip()[-200:]}"
     if not problem and node == "recorder" and bag_dir.exists() and any(bag_dir.glob("*.mcap")):
         declared, found = _bag_counts(bag_dir)
@@ -105,7 +141,8 @@ def one_run(node: str, rng: random.Random, env: dict[str, str], workdir: Path, i
         elif int(m.group(1)) != found or int(m.group(2)) != 0:
             problem = f"summary {m.group(0)!r} but {found} messages in the bag"
     return {"node": node, "delay_s": round(delay, 3), "signals": [signal.Signals(s).name for s in sigs],
-            "exit_s": round(exit_s, 3), "rc": p.returncode, "messages": messages, "ok": not problem, "problem": problem}
+            "exit_s": round(exit_s, 3), "rc": p.returncode, "messages": messages, "ok": not problem, "problem": problem,
+            "before_flag": early}
 
 
 class _Feeder:
@@ -145,6 +182,7 @@ def fuzz(nodes: tuple[str, ...], runs: int, seed: int, env: dict[str, str] | Non
     """``runs`` signalled runs of each node (see :func:`one_run`); the environment ``env``
     (default ``os.environ``) should isolate the ROS domain."""
     env = dict(os.environ if env is None else env)
+    env.setdefault("PYTHONFAULTHANDLER", "1")  # a hung run's stacks (see one_run)
     results = []
     feeder = _Feeder() if "recorder" in nodes else None
     try:
@@ -178,18 +216,21 @@ def main(argv: list[str] | None = None) -> int:
 
     def progress(r: dict) -> None:
         done[0] += 1
-        mark = "ok" if r["ok"] else f"FAIL {r['problem']}"
+        mark = ("ok (before the stop flag)" if r["before_flag"] else "ok") if r["ok"] else f"FAIL {r['problem']}"
         if r["messages"] is not None:
             mark += f" (bag complete: {r['messages']} messages)"
         print(f"[{done[0]}/{a.runs * len(a.nodes)}] {r['node']:10s} signal at {r['delay_s']:.2f} s "
               f"{'+'.join(r['signals']):13s} exit after {r['exit_s']:.2f} s rc {r['rc']}: {mark}", flush=True)
 
     results = fuzz(tuple(a.nodes), a.runs, a.seed, env, progress)
-    print("\nnode        runs  failed  exit after signal: median / max (s)")
+    print("\nnode        runs  failed  before flag  exit after signal: median / max (s)")
     for node in a.nodes:
         rs = [r for r in results if r["node"] == node]
         ex = sorted(r["exit_s"] for r in rs)
-        print(f"{node:10s}  {len(rs):4d}  {sum(not r['ok'] for r in rs):6d}  {ex[len(ex) // 2]:.2f} / {ex[-1]:.2f}")
+        print(f"{node:10s}  {len(rs):4d}  {sum(not r['ok'] for r in rs):6d}  {sum(r['before_flag'] for r in rs):11d}  "
+              f"{ex[len(ex) // 2]:.2f} / {ex[-1]:.2f}")
+    print("before flag: SIGINT landed in the interpreter's start-up, before ifoadrc_ros installed its stop flag "
+          "(Python's KeyboardInterrupt; nothing of the node had run)")
     return 0 if all(r["ok"] for r in results) else 1
 
 

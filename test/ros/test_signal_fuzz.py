@@ -37,3 +37,32 @@ def test_handlers_only_store_the_signal():
     finally:
         flag.restore()
     assert not flag.is_set() and signal.getsignal(signal.SIGTERM) is not flag._handler
+
+
+def test_interrupts_before_the_flag_are_told_apart():
+    """Only a KeyboardInterrupt with no frame of a node's own code counts as "before the flag"
+    (Python's default handler in the interpreter's start-up); one inside a node is a failure."""
+    site = ('Traceback (most recent call last):\n  File "<frozen site>", line 616, in <module>\n'
+            '  File "/v/lib/python3.11/site-packages/__editable___ifoadrc_ros_0_1_0_finder.py", line 7, in <module>\n'
+            'KeyboardInterrupt\n')
+    init = ('Traceback (most recent call last):\n  File "<frozen runpy>", line 112, in _get_module_details\n'
+            '  File "/w/ifoadrc_ros/__init__.py", line 36, in <module>\n'
+            '  File "/w/ifoadrc_ros/_signals.py", line 24, in <module>\nKeyboardInterrupt\n')
+    node = ('Traceback (most recent call last):\n  File "<frozen runpy>", line 198, in _run_module_as_main\n'
+            '  File "/w/ifoadrc_ros/plant.py", line 40, in <module>\nKeyboardInterrupt\n')
+    other = site.replace("KeyboardInterrupt", "ValueError: x")
+    assert signal_fuzz.before_flag(site) and signal_fuzz.before_flag(init)
+    assert not signal_fuzz.before_flag(node) and not signal_fuzz.before_flag(other)
+
+
+@pytest.mark.parametrize("module", ["ifoadrc_ros.plant", "ifoadrc_ros.recorder", "ifoadrc_ros.composed"])
+def test_the_package_installs_the_flag_before_a_node_program_runs(module, ros_env):
+    """``python -m ifoadrc_ros.<node>``: the flag is in force once the package is imported (before
+    the module is compiled and before rclpy is imported); other programs keep Python's handler."""
+    import subprocess
+
+    code = ("import sys, signal; sys.orig_argv = [sys.executable, '-m', sys.argv[1]]; import ifoadrc_ros, "
+            "ifoadrc_ros._signals as s; print(signal.getsignal(signal.SIGINT) == s.STOP._handler)")
+    for mod, want in ((module, "True"), ("ifoadrc_ros.cli", "False")):
+        r = subprocess.run([sys.executable, "-c", code, mod], capture_output=True, text=True, timeout=20, env=ros_env)
+        assert r.stdout.strip() == want, (mod, r.stdout, r.stderr)
