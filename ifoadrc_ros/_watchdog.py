@@ -8,7 +8,8 @@ Every answered measurement is checked, in this order, against:
 * saturation: |i_q*| at the current limit (within :data:`AT_LIMIT_RTOL`) without a break for
   longer than ``saturation_time_s``.
 
-The first violation trips a latched fault: the node commands the safe output (zero), logs one
+The first violation (or a cause found elsewhere and handed to :meth:`Watchdog.trip`, e.g. a
+name collision, ``_collision``) trips a latched fault: the node commands the safe output (zero), logs one
 ERROR line naming the cause, its ``/diagnostics`` status ``servo`` turns to ERROR, and the process
 exits with :data:`FAULT_EXIT_CODE` at the end of the run (so ``ifoadrc stack`` does too). The fault
 stays until it is cleared (``ros2 param set /controller fault.clear true``), which resets the
@@ -98,31 +99,33 @@ class Watchdog:
         """
         total = sum(command)
         if total - total != 0.0:
-            return self._trip(f"non-finite command {list(command)}: the controller's state diverged")
+            return self.trip(f"non-finite command {list(command)}: the controller's state diverged")
         if not self._pmsm:
             return ""
         lim = self.limits
         speed = values[2]
         env = lim.speed_factor * max(lim.rated_speed_rpm, abs(reference_rpm))
         if abs(speed) > env:
-            return self._trip(f"speed {speed:.6g} r/min is outside the envelope +-{env:.6g} r/min "
+            return self.trip(f"speed {speed:.6g} r/min is outside the envelope +-{env:.6g} r/min "
                               f"(watchdog.speed_factor {lim.speed_factor:g} x max(rated speed, |reference|))")
         i_sq = values[3] * values[3] + values[4] * values[4]
         if i_sq > self._i_sq:
-            return self._trip(f"current |i_dq| = {math.sqrt(i_sq):.6g} A is outside the envelope "
+            return self.trip(f"current |i_dq| = {math.sqrt(i_sq):.6g} A is outside the envelope "
                               f"{math.sqrt(self._i_sq):.6g} A (watchdog.current_factor {lim.current_factor:g} x "
                               f"the current limit {lim.current_limit_A:g} A)")
         if abs(i_q_ref_A) >= self._sat_A:
             self._at_limit_ticks += 1
             if self._at_limit_ticks > self._sat_ticks:
-                return self._trip(f"current reference i_q* = {i_q_ref_A:.6g} A at its limit "
+                return self.trip(f"current reference i_q* = {i_q_ref_A:.6g} A at its limit "
                                   f"{lim.current_limit_A:g} A for {self._at_limit_ticks * self._ts:.3f} s "
                                   f"(watchdog.saturation_time_s {lim.saturation_time_s:g} s)")
         else:
             self._at_limit_ticks = 0
         return ""
 
-    def _trip(self, cause: str) -> str:
+    def trip(self, cause: str) -> str:
+        """Latch the fault with ``cause`` (also a cause found outside :meth:`check`, e.g. a name
+        collision, ``_collision``); returns ``cause``."""
         self.fault = cause
         self.trips += 1
         return cause

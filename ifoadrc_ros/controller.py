@@ -29,6 +29,11 @@ Every answered measurement passes the watchdog (``_watchdog``): a non-finite com
 current outside its envelope, or i_q* at its limit for longer than ``watchdog.saturation_time_s``
 latches a fault: zero command, one ERROR line naming the cause, ``servo`` status ERROR, exit code
 ``FAULT_EXIT_CODE`` at the end of the run; ``fault.clear true`` clears it and resets the controller.
+
+Name collisions (``_collision``): another publisher on ``command`` or ``estimates`` refuses a
+controller that has not stepped yet (exit ``EXIT_REFUSED``) or, after ``YIELD_S``, latches the fault
+of a running one; so does the measurement time going back twice within ``REWIND_MIN_STEPS`` steps
+(two plants' samples). The first answer waits until discovery has settled.
 """
 from __future__ import annotations
 
@@ -46,11 +51,13 @@ from typing import Any
 
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from . import topics, transport
+from ._collision import ADVICE, CHECK_PERIOD_S, EXIT_REFUSED, REWIND_MIN_STEPS, CollisionCheck, RewindCheck
 from .cdr import JointStateCodec, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from ._node_parameters import declare_checked
@@ -130,10 +137,7 @@ class ControllerNode(Node):
         self._clear_timer = None
         #: exit code at a clean stop (``_runtime.run_nodes``): FAULT_EXIT_CODE once the watchdog tripped
         self.exit_code = 0
-        self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
-        self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
-        self._send_cmd = transport.raw_publisher(self._cmd_pub)
-        self._send_est = transport.raw_publisher(self._est_pub)
+        self._refused = ""  # another controller publishes this one's topics (ERROR on /diagnostics)
         self._diag_pub = self.create_publisher(transport.TOPIC_CLASS[topics.DIAGNOSTICS], topics.DIAGNOSTICS, 10)
         self.create_subscription(transport.TOPIC_CLASS[topics.SPEED_REF], topics.SPEED_REF, self._on_speed_ref, 10)
         set_fifo_priority(self, self._values["realtime.priority"])  # the executor runs in this thread
@@ -141,9 +145,21 @@ class ControllerNode(Node):
         self.add_post_set_parameters_callback(self._accept)
         self.create_timer(1.0, self._publish_diagnostics)
         self._report_accuracy()
+        # the loop topics last, the graph checked at once: a newcomer (another controller publishes
+        # them) shows its publishers to the incumbent only for the moment it takes to refuse
+        self._cmd_pub = self.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
+        self._est_pub = self.create_publisher(transport.TOPIC_CLASS[topics.ESTIMATES], topics.ESTIMATES, transport.LOOP_QOS)
+        self._send_cmd = transport.raw_publisher(self._cmd_pub)
+        self._send_est = transport.raw_publisher(self._est_pub)
+        self._collision = CollisionCheck(self, "controller")
+        self._rewinds = RewindCheck()
+        self._first_data = b""  # a measurement that came before discovery settled: answered once it has
+        self.create_timer(CHECK_PERIOD_S, self._on_check_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if self._check_collision() and self._stop.done():
+            return  # refused: no subscription, the node ends
         # last: the plant sees the controller (and sends its first measurement) only once it is ready
-        self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, self._on_measurement,
-                                 transport.LOOP_QOS, raw=True)
+        self._meas_sub = self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
+                                                  self._on_measurement, transport.LOOP_QOS, raw=True)
         self.get_logger().info(f"{self.host.label}: speed loop {1.0 / (self._ts * self._div):g} Hz, current loop "
                                f"{1.0 / self._ts:g} Hz; waiting for measurements")
 
@@ -199,6 +215,7 @@ class ControllerNode(Node):
         cause = self._watchdog.clear()
         if cause:
             self.host.reset()
+            self._rewinds.reset()
             self.get_logger().info(f"watchdog fault cleared ({cause}): controller state reset, control resumes")
         else:
             self.get_logger().info("fault.clear: no watchdog fault is active")
@@ -214,6 +231,42 @@ class ControllerNode(Node):
         """The watchdog tripped: one ERROR line, the ERROR status now, the exit code for later."""
         self.exit_code = FAULT_EXIT_CODE
         self.get_logger().error(f"watchdog fault: {cause}; commanding the safe output (zero) until cleared with "
+                                f"'ros2 param set {self.get_fully_qualified_name()} fault.clear true'")
+        self._publish_diagnostics()
+
+    def _check_collision(self) -> bool:
+        """The graph check (``_collision``) of ``command`` and ``estimates``; True when the node must
+        answer nothing: it is stopping, or it has not stepped yet and discovery is not settled or
+        another publisher is there. Before its first step a newcomer, or an incumbent whose intruder
+        stayed ``YIELD_S``, is refused (one ERROR line, exit EXIT_REFUSED); afterwards either is a
+        latched fault (:meth:`_collision_fault`). Not checked while a fault is latched."""
+        if self._stop.done():
+            return True
+        if self._watchdog.fault:
+            return False
+        verdict = self._collision.poll((self._cmd_pub, self._est_pub))
+        if verdict.action in ("refuse", "fault") and not self._steps:
+            self._refused = f"refused: {verdict.cause}"
+            self.get_logger().error(self._refused)
+            self._publish_diagnostics()
+            request_stop(self._stop, EXIT_REFUSED)
+            return True
+        if verdict.action in ("refuse", "fault"):
+            self._collision_fault(verdict.cause)
+        return not self._steps and (verdict.action == "wait" or not self._collision.settled)
+
+    def _on_check_timer(self) -> None:
+        """The periodic graph check; answers a measurement kept while discovery was settling."""
+        if not self._check_collision() and self._first_data and not self._steps:
+            data, self._first_data = self._first_data, b""
+            self._on_measurement(data)
+
+    def _collision_fault(self, cause: str) -> None:
+        """A name collision during the run: the watchdog's latched fault (safe output, ERROR status,
+        exit code FAULT_EXIT_CODE), one ERROR line."""
+        self._watchdog.trip(f"name collision: {cause}")
+        self.exit_code = FAULT_EXIT_CODE
+        self.get_logger().error(f"name collision: {cause}; commanding the safe output (zero) until cleared with "
                                 f"'ros2 param set {self.get_fully_qualified_name()} fault.clear true'")
         self._publish_diagnostics()
 
@@ -308,11 +361,19 @@ class ControllerNode(Node):
             if stamp == self._last_stamp:
                 self._send_cmd(self._last_reply)  # retransmitted measurement: same answer
                 return
+            if not self._steps and self._check_collision():  # before the first step: discovery, the graph
+                self._first_data = data
+                return
             k = round(stamp / self._ts_ns)
             t = k * self._ts
-            if stamp < self._last_stamp:
-                self.get_logger().warning(f"measurement time went back to t={t:g} s: resetting the servo")
-                self.host.reset()
+            if stamp < self._last_stamp and not self._watchdog.fault:
+                if self._rewinds.rewound(self._steps):
+                    self._collision_fault(f"the measurement time went back twice within {REWIND_MIN_STEPS} "
+                                          f"steps (now to t={t:g} s from {self._last_stamp / _NS:g} s): the "
+                                          f"samples of two plants interleave on {self._meas_sub.topic_name}; {ADVICE}")
+                else:
+                    self.get_logger().warning(f"measurement time went back to t={t:g} s: resetting the servo")
+                    self.host.reset()
             elif self._period_diffs is not None and self._last_stamp >= 0 and self._period_mismatch(stamp):
                 return
             ref = self._topic_ref if self._topic_ref is not None else self._ref(t)
@@ -400,7 +461,7 @@ class ControllerNode(Node):
 
     def close(self) -> None:
         """Before the node goes: let every subscriber acknowledge the last messages."""
-        transport.flush([self._cmd_pub, self._est_pub], timeout_s=5.0)
+        transport.flush([self._cmd_pub, self._est_pub, self._diag_pub], timeout_s=5.0)  # the final status too
 
     def _publish_diagnostics(self) -> None:
         comp = sorted(self._compute_us)
@@ -417,7 +478,7 @@ class ControllerNode(Node):
             "period_us_median": f"{pct(per, 0.5):.1f}", "period_us_p99": f"{pct(per, 0.99):.1f}", **bad,
             "fault": fault or "none", "faults": self._watchdog.trips},
             warn="; ".join(w for w in (self._period_warn, bad_warn) if w), message=self.host.label,
-            error="; ".join(e for e in (f"watchdog fault: {fault}" if fault else "",
+            error="; ".join(e for e in (self._refused, f"watchdog fault: {fault}" if fault else "",
                                         bad_warn if self._guard.safe else "") if e))
         msg.status.extend(self._accuracy_diagnostics().status)
         self._diag_pub.publish(msg)

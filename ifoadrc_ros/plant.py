@@ -16,6 +16,11 @@ stamps of its ``/diagnostics``, which follow the ``/clock`` it publishes.
 ``duration_s`` > 0 ends the run after round(duration_s/ts) steps (the node exits with 0);
 ``hold_at_s`` pauses before the measurement at that time (the node sets its own ``paused``
 parameter, so a caller sees it through the parameter services), ``paused`` resumes.
+
+Name collisions (``_collision``): the first step waits until discovery has settled; another
+publisher on ``measurement`` (or on the clock this plant publishes) refuses a plant that has not
+stepped yet (exit ``EXIT_REFUSED``) and stops a running one with the safe command (exit
+``FAULT_EXIT_CODE``); the cause is one ERROR line and the ERROR status on ``/diagnostics``.
 """
 from __future__ import annotations
 
@@ -38,12 +43,14 @@ from rclpy.task import Future
 from std_msgs.msg import Bool
 
 from . import topics, transport
+from ._collision import CHECK_PERIOD_S, EXIT_REFUSED, CollisionCheck
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from .parameters import candidate
 from .plant_params import CORE_NAMES, PLANT_SPECS, kind_reason, plant_host
+from ._watchdog import FAULT_EXIT_CODE
 from .timing import EXIT_TIMEOUT, PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
@@ -94,6 +101,10 @@ class PlantNode(Node, PlantPort):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self._collision = CollisionCheck(self, "plant")
+        self._fault = ""  # a name collision (ERROR on /diagnostics)
+        self._fault_code = 0
+        self.create_timer(CHECK_PERIOD_S, self._check_collision, clock=steady)
         self._lock = threading.RLock()  # hold() sets a parameter from inside a locked tick
         self._rt_thread: threading.Thread | None = None
         if self.timing.realtime and v["realtime.clock"] == "timer":
@@ -102,7 +113,10 @@ class PlantNode(Node, PlantPort):
 
     @property
     def exit_code(self) -> int:
-        """Exit code at a stop by signal (``_runtime.run_nodes``): EXIT_TIMEOUT after a lockstep timeout."""
+        """Exit code at a stop by signal (``_runtime.run_nodes``): FAULT_EXIT_CODE after a name
+        collision, EXIT_TIMEOUT after a lockstep timeout."""
+        if self._fault_code:
+            return self._fault_code
         return EXIT_TIMEOUT if self.counts["timeouts"] and not self.timing.realtime else 0
 
     @property
@@ -173,7 +187,33 @@ class PlantNode(Node, PlantPort):
 
     def _matched(self) -> bool:
         return (self._ready and self._meas_pub.get_subscription_count() >= self._values["min_subscribers"]
-                and self._cmd_sub.get_publisher_count() >= 1)
+                and self._cmd_sub.get_publisher_count() >= 1 and not self._check_collision()
+                and self._collision.settled)
+
+    def _check_collision(self) -> bool:
+        """The graph check (``_collision``); True while the plant must not start: another publisher
+        is on ``measurement`` (or the clock this plant publishes), or the node is stopping. Before
+        its first step a newcomer, or an incumbent whose intruder stays ``YIELD_S``, is refused (one
+        ERROR line, exit EXIT_REFUSED); afterwards either is a fault: the safe command, then the end
+        with FAULT_EXIT_CODE."""
+        if self._stop.done() or self.timing.finished:
+            return True
+        pubs = [self._meas_pub] + ([self._clock_pub] if self._values["clock_rate_hz"] > 0 else [])
+        verdict = self._collision.poll(pubs)
+        if verdict.action in ("", "wait"):
+            return verdict.action == "wait"
+        with self._lock:
+            if not self.timing.started:
+                self._fault, code = f"refused: {verdict.cause}", EXIT_REFUSED
+                self.get_logger().error(self._fault)
+            else:
+                self._fault, code = f"name collision: {verdict.cause}", FAULT_EXIT_CODE
+                kind = self._values["lockstep.safe_command"]
+                self.get_logger().error(f"{self._fault}; applying the safe command {kind!r} and stopping "
+                                        f"(exit code {code})")
+            self._fault_code = code
+            self.timing.abort(code)
+        return True
 
     def _watchdog(self) -> None:
         with self._lock:
@@ -235,8 +275,8 @@ class PlantNode(Node, PlantPort):
     def _publish_diagnostics(self) -> None:
         vals, warn = self.timing.diagnostics()
         bad, bad_warn = self._guard.status()
-        self._diag_pub.publish(diagnostics_message(self, "plant", {**vals, **bad},
-                                                   warn="; ".join(w for w in (warn, bad_warn) if w)))
+        self._diag_pub.publish(diagnostics_message(self, "plant", {**vals, **bad, "fault": self._fault or "none"},
+                                                   warn="; ".join(w for w in (warn, bad_warn) if w), error=self._fault))
 
     def close(self) -> None:
         """Before the node goes: stop the realtime thread, log the final line (rate and jitter in
@@ -247,7 +287,7 @@ class PlantNode(Node, PlantPort):
             self._rt_thread.join(timeout=2.0)
         if self.timing.started and not self.timing.reported:
             self.get_logger().info(self.timing.report("stopped"))
-        transport.flush([self._meas_pub, self._clock_pub], timeout_s=5.0)
+        transport.flush([self._meas_pub, self._clock_pub, self._diag_pub], timeout_s=5.0)  # the final status too
 
 
 SUMMARY = ("Plant simulator (PMSM, or the Section V LTI plant with plant:=lti): publishes 'measurement' and "

@@ -19,8 +19,10 @@ motor) is one line on stderr and exit code 2; an unknown name in a wildcard (``/
 warning.
 
 Exit code: 0 when every node ended cleanly (after the plant finished or a forwarded signal),
-otherwise the first non-zero exit code of a node (3: a lockstep timeout, with on_timeout=stop at
-once, with continue at the end of the run; 4: a controller watchdog fault, ``_watchdog``).
+otherwise the first non-zero exit code of a node (2: a node refused at start because another
+plant or controller publishes its topics, ``_collision``; 3: a lockstep timeout, with
+on_timeout=stop at once, with continue at the end of the run; 4: a controller watchdog fault or a
+name collision during the run, ``_watchdog``).
 """
 from __future__ import annotations
 

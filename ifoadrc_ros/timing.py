@@ -299,13 +299,22 @@ class PlantTiming:
             self._latest = (None, self.safe_command())
             return
         if then == "stop":
+            self.abort(EXIT_TIMEOUT)
+            return
+        self._advance(self.safe_command())
+
+    def abort(self, code: int) -> None:
+        """End the run now with exit code ``code`` (a lockstep timeout with ``on_timeout=stop``, or a
+        fault the node found, e.g. a name collision): a plant waiting for a command applies
+        ``lockstep.safe_command`` for one period first; nothing is sent after it."""
+        if self.finished:
+            return
+        if self.started and self.waiting:
             self.waiting = False
             self.host.step(self.safe_command())
             self.counts["steps"] += 1
-            self.finished = True
-            self.port.stop(EXIT_TIMEOUT)
-            return
-        self._advance(self.safe_command())
+        self.finished = True
+        self.port.stop(code)
 
     # ------------------------------------------------------------------ realtime
     def realtime_tick(self) -> None:

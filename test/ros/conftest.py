@@ -7,6 +7,8 @@
   also applied to ``os.environ`` of the test process for in-process rclpy.
 * ``ros_procs``: a ``ProcessGroup`` whose children (each in its own process group) are stopped
   after the test, pass or fail; the fixture then checks that none is left.
+* ``no_discovery_wait``: in-process nodes answer without the start-up discovery wait
+  (``ifoadrc_ros._collision``).
 """
 from __future__ import annotations
 
@@ -87,3 +89,12 @@ def ros_procs(ros_env):
         group.stop(grace_s=3.0, term_s=2.0)
         left = [c.name for c in group.children if pid_alive(c.pid)]
         assert not left, f"processes left behind: {left}"
+
+
+@pytest.fixture
+def no_discovery_wait(monkeypatch):
+    """In-process nodes driven by the test answer at once: no start-up discovery wait
+    (``ifoadrc_ros._collision.SETTLE_S`` = 0; the test's nodes are alone on their domain)."""
+    from ifoadrc_ros import _collision
+
+    monkeypatch.setattr(_collision, "SETTLE_S", 0.0)

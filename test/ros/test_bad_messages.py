@@ -1,6 +1,7 @@
 """Bad loop messages at the node boundary (hardening): an unreadable, misnamed, mis-sized or
 non-finite measurement or command is dropped and counted, never enters a controller or plant
-state, and never ends the loop; consecutive bad measurements lead to the safe output."""
+state, and never ends the loop; consecutive bad measurements lead to the safe output. (Another
+publisher on ``measurement`` is refused as a name collision, ``_collision``.)"""
 from __future__ import annotations
 
 import math
@@ -10,7 +11,7 @@ import time
 
 import pytest
 
-from ros_helpers import stack_cmd
+from ros_helpers import node_cmd
 
 pytest.importorskip("rclpy")
 
@@ -42,7 +43,7 @@ def test_guard_counts_rate_limits_and_goes_safe_after_the_limit():
 
 
 @pytest.fixture
-def rclpy_ready(ros_env):
+def rclpy_ready(ros_env, no_discovery_wait):
     import rclpy
 
     rclpy.init(args=[])
@@ -127,15 +128,20 @@ def test_plant_never_applies_a_non_finite_command(rclpy_ready):
         node.destroy_node()
 
 
-def test_a_foreign_publisher_on_measurement_does_not_end_the_loop(ros_procs):
-    """A second node floods ``measurement`` with misnamed and NaN messages while a lockstep stack
-    runs: the stack finishes its run normally (exit 0) and the controller reports the drops."""
+def test_a_foreign_publisher_on_measurement_is_dropped_and_refuses_the_plant(ros_procs, tmp_path):
+    """A second node floods ``measurement`` with misnamed and NaN messages: the controller drops
+    every one (no step fails, no traceback, it keeps running) and, since another publisher on
+    ``measurement`` is another plant on these topics (``_collision``), a plant started next, the
+    newcomer, is refused in one line naming the intruder."""
     import rclpy
     from sensor_msgs.msg import JointState
 
-    child = ros_procs.start("stack", stack_cmd("--duration", "0.3"), stderr=subprocess.PIPE)
+    from ifoadrc_ros._collision import EXIT_REFUSED
+
     rclpy.init(args=[])
     done = threading.Event()
+    log = tmp_path / "controller.log"
+    th = None
     try:
         node = rclpy.create_node("intruder")
         pub = node.create_publisher(JointState, "measurement", 10)
@@ -151,13 +157,22 @@ def test_a_foreign_publisher_on_measurement_does_not_end_the_loop(ros_procs):
 
         th = threading.Thread(target=flood, daemon=True)
         th.start()
-        _, err = child.popen.communicate(timeout=45)
-        done.set()
-        th.join(timeout=2)
-        node.destroy_node()
+        with open(log, "w") as out:
+            ctrl = ros_procs.start("controller", node_cmd("controller"), stderr=out)
+        deadline = time.monotonic() + 25
+        while "dropped a bad measurement sample" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        plant = ros_procs.start("plant", node_cmd("plant"), stderr=subprocess.PIPE)
+        _, err = plant.popen.communicate(timeout=30)
+        assert ctrl.popen.poll() is None, log.read_text()  # the controller runs on
+        ros_procs.stop(only=["controller"])
     finally:
         done.set()
+        if th is not None:
+            th.join(timeout=2)
         rclpy.try_shutdown()
-    assert child.popen.returncode == 0, err
-    assert "controller step failed" not in err and "Traceback" not in err
-    assert "dropped a bad measurement sample: names ['speed']" in err, err
+    assert plant.popen.returncode == EXIT_REFUSED, err
+    assert err.count("refused: another plant publishes /measurement: node /intruder;") == 1, err
+    text = log.read_text()
+    assert "dropped a bad measurement sample: names ['speed']" in text, text
+    assert "controller step failed" not in text and "Traceback" not in text + err

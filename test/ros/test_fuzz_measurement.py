@@ -26,7 +26,7 @@ GOOD = {"pmsm": (0.0, 100.0, 100.0, 0.0, 0.5), "lti": (0.2,)}
 
 
 @pytest.fixture
-def rclpy_ready(ros_env):
+def rclpy_ready(ros_env, no_discovery_wait):
     import rclpy
 
     rclpy.init(args=[])

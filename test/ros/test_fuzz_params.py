@@ -31,7 +31,7 @@ ANY = (st.none() | st.booleans() | st.integers(-2**63, 2**63 - 1) | st.integers(
 
 
 @pytest.fixture
-def rclpy_ready(ros_env):
+def rclpy_ready(ros_env, no_discovery_wait):
     import rclpy
 
     rclpy.init(args=[])

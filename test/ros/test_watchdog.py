@@ -51,7 +51,7 @@ def test_watchdog_rules_and_first_cause_named():
 
 
 @pytest.fixture
-def rclpy_ready(ros_env):
+def rclpy_ready(ros_env, no_discovery_wait):
     import rclpy
 
     rclpy.init(args=[])
