@@ -12,16 +12,19 @@ per topic, ``get_publishers_info_by_topic`` for the names only when a count is a
 ``get_node_names_and_namespaces``) and decides who goes:
 
 * the **newcomer** (the other one was there at this node's first look at the graph, or appeared
-  within :data:`SETTLE_S` of the node's creation: DDS discovery can take that long) is **refused**:
+  within :data:`NEWCOMER_S` of the node's creation: DDS discovery can take that long) is **refused**:
   one ERROR line naming the topic, the other node and :data:`ADVICE`, exit code :data:`EXIT_REFUSED`;
 * the **incumbent** gives a newcomer :data:`YIELD_S` to refuse and leave; one that stays is a
   **fault** (before this node's first step: refused, :data:`EXIT_REFUSED`).
 
-Discovery is bounded by :attr:`CollisionCheck.settled`, which a plant's first step (and a
-controller's first answer) waits for: DDS finds the participants already on the domain together
-(one per process, counted as the publishers of ``ros_discovery_info``), so once a first other
-participant is known, the rest follow within :data:`DISCOVERY_MARGIN_S`; with no other participant
-at all (a composed stack alone on its domain) the wait ends :data:`SETTLE_S` after the node was made.
+Discovery is bounded by :meth:`CollisionCheck.settled`, which a plant's first step waits for:
+DDS mostly finds the participants already on the domain together (one per process, counted as
+the publishers of ``ros_discovery_info``), so once a first other participant is known, the rest
+follow within :data:`DISCOVERY_MARGIN_S`; with no other participant at all (a composed stack alone
+on its domain) the wait ends :data:`SETTLE_S` after the node was made. A controller answers a
+running plant (a first measurement after t = 0) only :data:`SETTLE_S` after the first other
+participant (no start is delayed by it). A plant that receives a command before it sent its first
+measurement is answered by a controller of another plant's loop: refused at once.
 
 :class:`RewindCheck` reads the measurement stamps instead: the measurement time going back twice
 within :data:`REWIND_MIN_STEPS` controller steps is two plants' samples interleaving (a restarted
@@ -36,26 +39,27 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-__all__ = ["EXIT_REFUSED", "CHECK_PERIOD_S", "SETTLE_S", "DISCOVERY_MARGIN_S", "YIELD_S", "NAME_WAIT_S", "REWIND_MIN_STEPS", "ADVICE",
-           "PARTICIPANTS_TOPIC",
-           "Verdict", "CollisionCheck", "RewindCheck"]
+__all__ = ["EXIT_REFUSED", "CHECK_PERIOD_S", "SETTLE_S", "NEWCOMER_S", "DISCOVERY_MARGIN_S", "YIELD_S",
+           "NAME_WAIT_S", "REWIND_MIN_STEPS", "ADVICE", "PARTICIPANTS_TOPIC", "Verdict", "CollisionCheck",
+           "RewindCheck"]
 
 #: exit code of a plant or controller refused (another one publishes its topics)
 EXIT_REFUSED = 2
 #: period of the in-run graph check (s): a few graph queries (~0.1 ms), never on a tick's path
 CHECK_PERIOD_S = 0.1
-#: discovery settling time (s): a publisher seen this soon after the node was made was there before
-#: it (localhost discovery of a running participant took 0.01-2.9 s on a loaded 2-core box); the
-#: longest start-up wait when no other participant shows up
+#: start-up wait (s) when no other participant shows up (a composed stack alone on its domain)
 SETTLE_S = 2.0
-#: start-up wait (s) after the first other participant is discovered: the participants already on
-#: the domain were all found within 0.2 s of each other (measured, see docs/ros.md)
+#: a publisher seen this soon (s) after the node was made was there before it: localhost discovery
+#: of a running participant took 0.0-2.9 s on a loaded 2-core box (docs/ros.md)
+NEWCOMER_S = 4.0
+#: a plant's start-up wait (s) after the first other participant is discovered: two participants
+#: already on the domain were found within 0.1 s of each other in most runs, 1.2 s at worst (docs/ros.md)
 DISCOVERY_MARGIN_S = 0.5
 #: the topic every DDS participant of ROS 2 publishes on (one publisher per process)
 PARTICIPANTS_TOPIC = "ros_discovery_info"
 #: time (s) an incumbent gives a newcomer to refuse and leave before it is a fault: longer than the
-#: newcomer's own window (:data:`SETTLE_S`, it may discover the incumbent that late) and its exit
-YIELD_S = 5.0
+#: newcomer's own window (:data:`NEWCOMER_S`, it may discover the incumbent that late) and its exit
+YIELD_S = 6.0
 #: longest wait (s) for the node name of a discovered publisher (DDS announces it after the endpoint)
 NAME_WAIT_S = 1.0
 #: two measurement-time rewinds closer than this many controller steps are two plants interleaving
@@ -116,16 +120,22 @@ class CollisionCheck:
         if self._participants() > 1:  # found while the node was being built
             self._remote = self._created
 
-    @property
-    def settled(self) -> bool:
+    def settled(self, margin_s: float = DISCOVERY_MARGIN_S) -> bool:
         """True once discovery is done (module docstring): after the first :meth:`poll`, and
-        :data:`DISCOVERY_MARGIN_S` after another participant was first seen or :data:`SETTLE_S`
-        after the check was made, whichever is first (a plant's first step waits for it)."""
+        ``margin_s`` after another participant was first seen or, with none seen, :data:`SETTLE_S`
+        after the check was made (a plant's first step waits for it).
+
+        Parameters
+        ----------
+        margin_s : float, optional
+            Wait after the first other participant (s).
+        """
         if self._first is None:
             return False
         now = self._clock()
-        return (now - self._created >= SETTLE_S
-                or (self._remote is not None and now - self._remote >= DISCOVERY_MARGIN_S))
+        if self._remote is None:
+            return now - self._created >= SETTLE_S
+        return now - self._remote >= margin_s
 
     def _participants(self) -> int:
         """DDS participants (processes) discovered, this one included."""
@@ -165,7 +175,7 @@ class CollisionCheck:
             self._first = now
         if self._remote is None and self._participants() > 1:
             self._remote = now
-        newcomer = now <= max(self._first, self._created + SETTLE_S)  # whatever it sees was there first
+        newcomer = now <= max(self._first, self._created + NEWCOMER_S)  # whatever it sees was there first
         # a node of this name that publishes none of these topics is no threat to a running loop: only a
         # newcomer refuses on a name (an incumbent sees a newcomer's name during all its construction)
         other = self._other(publishers, names=newcomer)
@@ -184,7 +194,7 @@ class CollisionCheck:
             cause = f"another {self.role} publishes {topic}: node {who}{twin}; {ADVICE}"
         else:
             cause = f"another node is named {self.own} (a {self.role} started twice?); {ADVICE}"
-        if self._since <= max(self._first, self._created + SETTLE_S):
+        if self._since <= max(self._first, self._created + NEWCOMER_S):
             return Verdict("refuse", cause)
         if now - self._since >= YIELD_S:
             return Verdict("fault", cause)

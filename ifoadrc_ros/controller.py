@@ -33,7 +33,8 @@ latches a fault: zero command, one ERROR line naming the cause, ``servo`` status
 Name collisions (``_collision``): another publisher on ``command`` or ``estimates`` refuses a
 controller that has not stepped yet (exit ``EXIT_REFUSED``) or, after ``YIELD_S``, latches the fault
 of a running one; so does the measurement time going back twice within ``REWIND_MIN_STEPS`` steps
-(two plants' samples). The first answer waits until discovery has settled.
+(two plants' samples). A first measurement after t = 0 (a running plant's) is answered only once
+discovery has settled (``SETTLE_S`` after the first other process was seen).
 """
 from __future__ import annotations
 
@@ -57,7 +58,8 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from . import topics, transport
-from ._collision import ADVICE, CHECK_PERIOD_S, EXIT_REFUSED, REWIND_MIN_STEPS, CollisionCheck, RewindCheck
+from ._collision import (ADVICE, CHECK_PERIOD_S, EXIT_REFUSED, REWIND_MIN_STEPS, SETTLE_S, CollisionCheck,
+                         RewindCheck)
 from .cdr import JointStateCodec, parse_joint_state
 from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from ._node_parameters import declare_checked
@@ -236,8 +238,7 @@ class ControllerNode(Node):
 
     def _check_collision(self) -> bool:
         """The graph check (``_collision``) of ``command`` and ``estimates``; True when the node must
-        answer nothing: it is stopping, or it has not stepped yet and discovery is not settled or
-        another publisher is there. Before its first step a newcomer, or an incumbent whose intruder
+        answer nothing: it is stopping, or it has not stepped yet and another publisher is there. Before its first step a newcomer, or an incumbent whose intruder
         stayed ``YIELD_S``, is refused (one ERROR line, exit EXIT_REFUSED); afterwards either is a
         latched fault (:meth:`_collision_fault`). Not checked while a fault is latched."""
         if self._stop.done():
@@ -253,11 +254,12 @@ class ControllerNode(Node):
             return True
         if verdict.action in ("refuse", "fault"):
             self._collision_fault(verdict.cause)
-        return not self._steps and (verdict.action == "wait" or not self._collision.settled)
+        return not self._steps and verdict.action == "wait"
 
     def _on_check_timer(self) -> None:
         """The periodic graph check; answers a measurement kept while discovery was settling."""
-        if not self._check_collision() and self._first_data and not self._steps:
+        if (not self._check_collision() and self._first_data and not self._steps
+                and self._collision.settled(SETTLE_S)):
             data, self._first_data = self._first_data, b""
             self._on_measurement(data)
 
@@ -361,7 +363,10 @@ class ControllerNode(Node):
             if stamp == self._last_stamp:
                 self._send_cmd(self._last_reply)  # retransmitted measurement: same answer
                 return
-            if not self._steps and self._check_collision():  # before the first step: discovery, the graph
+            # before the first step: the graph; and a running plant's sample (t > 0: not one starting with
+            # this controller, another controller may be answering it) only once discovery has settled
+            if not self._steps and (self._check_collision()
+                                    or (stamp > 0 and not self._collision.settled(SETTLE_S))):
                 self._first_data = data
                 return
             k = round(stamp / self._ts_ns)

@@ -18,8 +18,8 @@ stamps of its ``/diagnostics``, which follow the ``/clock`` it publishes.
 parameter, so a caller sees it through the parameter services), ``paused`` resumes.
 
 Name collisions (``_collision``): the first step waits until discovery has settled; another
-publisher on ``measurement`` (or on the clock this plant publishes) refuses a plant that has not
-stepped yet (exit ``EXIT_REFUSED``) and stops a running one with the safe command (exit
+publisher on ``measurement`` (or on the clock this plant publishes), or a command received before
+the first measurement was sent, refuses a plant that has not stepped yet (exit ``EXIT_REFUSED``) and stops a running one with the safe command (exit
 ``FAULT_EXIT_CODE``); the cause is one ERROR line and the ERROR status on ``/diagnostics``.
 """
 from __future__ import annotations
@@ -43,7 +43,7 @@ from rclpy.task import Future
 from std_msgs.msg import Bool
 
 from . import topics, transport
-from ._collision import CHECK_PERIOD_S, EXIT_REFUSED, CollisionCheck
+from ._collision import ADVICE, CHECK_PERIOD_S, EXIT_REFUSED, CollisionCheck, Verdict
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
@@ -104,6 +104,7 @@ class PlantNode(Node, PlantPort):
         self._collision = CollisionCheck(self, "plant")
         self._fault = ""  # a name collision (ERROR on /diagnostics)
         self._fault_code = 0
+        self._early_command = ""  # stamp of a command that came before this plant's first measurement
         self.create_timer(CHECK_PERIOD_S, self._check_collision, clock=steady)
         self._lock = threading.RLock()  # hold() sets a parameter from inside a locked tick
         self._rt_thread: threading.Thread | None = None
@@ -178,6 +179,8 @@ class PlantNode(Node, PlantPort):
                 self.get_logger().error(line)
             self.timing.bad_command()
             return
+        if not self.timing.started and not self._early_command:
+            self._early_command = f"{sec + nsec * 1e-9:g} s"  # answers to another plant (_check_collision)
         self.timing.on_command((sec, nsec), cmd)
 
     def _on_ready(self, msg) -> None:
@@ -188,7 +191,7 @@ class PlantNode(Node, PlantPort):
     def _matched(self) -> bool:
         return (self._ready and self._meas_pub.get_subscription_count() >= self._values["min_subscribers"]
                 and self._cmd_sub.get_publisher_count() >= 1 and not self._check_collision()
-                and self._collision.settled)
+                and self._collision.settled())
 
     def _check_collision(self) -> bool:
         """The graph check (``_collision``); True while the plant must not start: another publisher
@@ -200,6 +203,10 @@ class PlantNode(Node, PlantPort):
             return True
         pubs = [self._meas_pub] + ([self._clock_pub] if self._values["clock_rate_hz"] > 0 else [])
         verdict = self._collision.poll(pubs)
+        if self._early_command and not self.timing.started:
+            verdict = Verdict("refuse", f"commands arrive on {self._cmd_sub.topic_name} before this plant sent a "
+                                        f"measurement (stamped t = {self._early_command}): a controller answers "
+                                        f"another plant on these topics; {ADVICE}")
         if verdict.action in ("", "wait"):
             return verdict.action == "wait"
         with self._lock:

@@ -20,8 +20,8 @@ from ros_helpers import node_cmd, stack_cmd
 
 pytest.importorskip("rclpy")
 
-from ifoadrc_ros._collision import (ADVICE, DISCOVERY_MARGIN_S, NAME_WAIT_S, PARTICIPANTS_TOPIC, REWIND_MIN_STEPS,
-                                    SETTLE_S, YIELD_S, CollisionCheck, RewindCheck)
+from ifoadrc_ros._collision import (ADVICE, DISCOVERY_MARGIN_S, NAME_WAIT_S, NEWCOMER_S, PARTICIPANTS_TOPIC,
+                                    REWIND_MIN_STEPS, SETTLE_S, YIELD_S, CollisionCheck, RewindCheck)
 
 
 class FakeGraph:
@@ -65,11 +65,11 @@ def test_collision_module_is_free_of_rclpy():
 
 def test_alone_on_its_domain_it_is_settled_only_after_the_discovery_time():
     check, _, now = _check()
-    assert not check.settled and check.poll(PUB).action == ""
+    assert not check.settled() and check.poll(PUB).action == ""
     now[0] += SETTLE_S - 0.01
-    assert not check.settled
+    assert not check.settled()
     now[0] += 0.02
-    assert check.settled and check.poll(PUB).action == ""
+    assert check.settled() and check.poll(PUB).action == ""
 
 
 def test_settled_a_margin_after_the_first_other_participant_is_discovered():
@@ -77,12 +77,15 @@ def test_settled_a_margin_after_the_first_other_participant_is_discovered():
     check.poll(PUB)
     now[0] += 0.3
     graph.participants = 2  # e.g. the controller's process
-    assert check.poll(PUB).action == "" and not check.settled
+    assert check.poll(PUB).action == "" and not check.settled()
     now[0] += DISCOVERY_MARGIN_S - 0.01
-    assert not check.settled
+    assert not check.settled()
     now[0] += 0.02
-    assert check.settled and DISCOVERY_MARGIN_S < SETTLE_S / 2
-    assert not CollisionCheck(graph, "plant", clock=lambda: now[0]).settled  # not before a first look
+    assert check.settled() and DISCOVERY_MARGIN_S < SETTLE_S / 2
+    assert not check.settled(SETTLE_S)  # the controller's wait before answering a running plant
+    now[0] += SETTLE_S
+    assert check.settled(SETTLE_S)
+    assert not CollisionCheck(graph, "plant", clock=lambda: now[0]).settled()  # not before a first look
 
 
 def test_the_newcomer_is_refused_naming_the_topic_the_other_node_and_what_to_do():
@@ -98,7 +101,7 @@ def test_the_newcomer_is_refused_naming_the_topic_the_other_node_and_what_to_do(
 def test_the_incumbent_waits_for_a_newcomer_to_leave_and_faults_when_it_stays():
     check, graph, now = _check()
     check.poll(PUB)
-    now[0] += SETTLE_S + 1.0
+    now[0] += NEWCOMER_S + 1.0
     graph.others = [("plant2", "/ns")]
     v = check.poll(PUB)
     assert v.action == "wait" and "node /ns/plant2;" in v.cause
@@ -132,7 +135,7 @@ def test_a_newcomer_refuses_on_a_duplicate_node_name_an_incumbent_ignores_it():
     assert v.action == "refuse" and v.cause.startswith("another node is named /ns/plant (a plant started twice?)")
     incumbent, graph, now = _check()
     incumbent.poll(PUB)
-    now[0] += SETTLE_S + 0.1
+    now[0] += NEWCOMER_S + 0.1
     graph.nodes = [("plant", "/ns"), ("plant", "/ns")]  # a newcomer still being built: no publisher yet
     now[0] += YIELD_S + 1.0
     assert incumbent.poll(PUB).action == ""
@@ -159,6 +162,11 @@ def _wait_for(predicate, timeout_s: float) -> bool:
     return predicate()
 
 
+#: after a refused newcomer exited: its nodes are gone from the graph (a clean exit), so had the
+#: first one seen it for YIELD_S it would have faulted by then
+_GONE_S = 1.5
+
+
 def _one_refusal(err: str, prefix: str) -> None:
     lines = [x for x in err.splitlines() if "refused:" in x]
     assert len(lines) == 1 and prefix in lines[0] and ADVICE in lines[0], err
@@ -177,6 +185,7 @@ def test_a_second_node_on_the_same_topics_is_refused_at_start_in_one_line(ros_pr
         first = ros_procs.start("first", node_cmd(node), stderr=out)
     word = "lockstep at" if node == "plant" else "waiting for measurements"
     assert _wait_for(lambda: word in log.read_text(), 25), log.read_text()
+    time.sleep(NEWCOMER_S)  # past the first one's own newcomer window
     second = ros_procs.start("second", node_cmd(node), stderr=subprocess.PIPE)
     try:
         _, err = second.popen.communicate(timeout=25)
@@ -184,7 +193,7 @@ def test_a_second_node_on_the_same_topics_is_refused_at_start_in_one_line(ros_pr
         raise AssertionError(f"not refused; first: {log.read_text()}") from None
     assert second.popen.returncode == EXIT_REFUSED, err
     _one_refusal(err, f"refused: another {node} publishes {topic}: node /{node} (a node with this node's name")
-    time.sleep(YIELD_S + 0.5)  # past the time the first gives a newcomer to leave
+    time.sleep(_GONE_S)
     assert first.popen.poll() is None and "refused" not in log.read_text(), log.read_text()
 
 
@@ -213,7 +222,7 @@ def test_a_second_stack_in_a_running_stacks_namespace_is_refused_and_the_first_r
     refusals = [x for x in err.splitlines() if "refused: another" in x]
     assert 1 <= len(refusals) <= 2 and all(ADVICE in x for x in refusals), err
     assert "Traceback" not in err
-    time.sleep(YIELD_S + 0.5)
+    time.sleep(_GONE_S)
     assert first.popen.poll() is None, log.read_text()
     first.popen.send_signal(signal.SIGINT)
     first.popen.wait(timeout=20)
@@ -260,7 +269,7 @@ def test_an_intruder_that_stays_ends_the_run_with_the_fault_not_silent_resets(ro
         while len(got) < 200 and time.monotonic() < deadline:  # the stack runs
             ex.spin_once(timeout_sec=0.05)
         assert len(got) >= 200, "the stack did not run"
-        until = time.monotonic() + SETTLE_S  # past the plant's newcomer window: it is the incumbent
+        until = time.monotonic() + NEWCOMER_S  # past the plant's newcomer window: it is the incumbent
         while time.monotonic() < until:
             ex.spin_once(timeout_sec=0.05)
         pub = node.create_publisher(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, transport.LOOP_QOS)
@@ -307,3 +316,45 @@ def test_two_stacks_in_two_namespaces_run_clean_side_by_side(ros_procs):
     for rc, err in ((a.popen.returncode, err_a), (b.popen.returncode, err_b)):
         assert rc == 0, err
         assert "finished: 3200 steps" in err and "collision" not in err and "refused" not in err, err
+
+
+def test_a_plant_that_receives_commands_before_it_measured_is_refused(ros_procs):
+    """Commands for another plant's stamps reach a plant that has not sent a measurement (a second
+    stack whose plant found the running controller before the running plant): refused in one
+    line naming the command topic, exit 2, nothing stepped."""
+    import rclpy
+
+    from ifoadrc_ros import topics, transport
+    from ifoadrc_ros._collision import EXIT_REFUSED
+    from ifoadrc_ros.cdr import JointStateCodec
+
+    rclpy.init(args=[])
+    done = threading.Event()
+    th = None
+    try:
+        node = rclpy.create_node("running_controller")
+        pub = node.create_publisher(transport.TOPIC_CLASS[topics.COMMAND], topics.COMMAND, transport.LOOP_QOS)
+        node.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT, lambda _: None,
+                                 transport.LOOP_QOS, raw=True)  # the plant's peer, as far as the graph goes
+        send = transport.raw_publisher(pub)
+        codec = JointStateCodec(("u_d_V", "u_q_V"))
+
+        def answers() -> None:  # a running loop's commands, stamped with its plant's time
+            k = 10_000
+            while not done.is_set():
+                k += 1
+                send(codec.encode(0, k * 62_500, (0.0, 1.0)))
+                time.sleep(0.002)
+
+        th = threading.Thread(target=answers, daemon=True)
+        th.start()
+        plant = ros_procs.start("plant", node_cmd("plant"), stderr=subprocess.PIPE)
+        _, err = plant.popen.communicate(timeout=25)
+    finally:
+        done.set()
+        if th is not None:
+            th.join(timeout=2)
+        rclpy.try_shutdown()
+    assert plant.popen.returncode == EXIT_REFUSED, err
+    _one_refusal(err, "refused: commands arrive on /command before this plant sent a measurement (stamped t = 0.6")
+    assert "finished" not in err and "stopped: 0 steps" not in err.replace("stopped: 0 steps", "")
