@@ -45,15 +45,16 @@ __all__ = ["EXIT_REFUSED", "CHECK_PERIOD_S", "SETTLE_S", "NEWCOMER_S", "DISCOVER
 
 #: exit code of a plant or controller refused (another one publishes its topics)
 EXIT_REFUSED = 2
-#: period of the in-run graph check (s): a few graph queries (~0.1 ms), never on a tick's path
+#: period of the in-run graph check (s): a few graph queries (0.04-0.1 ms a check), never on a tick's path
 CHECK_PERIOD_S = 0.1
 #: start-up wait (s) when no other participant shows up (a composed stack alone on its domain)
 SETTLE_S = 2.0
 #: a publisher seen this soon (s) after the node was made was there before it: localhost discovery
-#: of a running participant took 0.0-2.9 s on a loaded 2-core box (docs/ros.md)
+#: of a running participant took up to 3.2 s on a loaded 2-core box (docs/ros.md)
 NEWCOMER_S = 4.0
 #: a plant's start-up wait (s) after the first other participant is discovered: two participants
-#: already on the domain were found within 0.1 s of each other in most runs, 1.2 s at worst (docs/ros.md)
+#: already on the domain were found within 0.12 s of each other in 17 of 20 probes, 2.0 s apart at
+#: worst; the commands of a running loop refuse a plant that missed the other one (docs/ros.md)
 DISCOVERY_MARGIN_S = 0.5
 #: the topic every DDS participant of ROS 2 publishes on (one publisher per process)
 PARTICIPANTS_TOPIC = "ros_discovery_info"
