@@ -17,6 +17,11 @@ stamps of its ``/diagnostics``, which follow the ``/clock`` it publishes.
 ``duration_s`` > 0 ends the run after round(duration_s/ts) steps (the node exits with 0);
 ``hold_at_s`` pauses before the measurement at that time (the node sets its own ``paused``
 parameter, so a caller sees it through the parameter services), ``paused`` resumes.
+
+Name collisions (``_collision``): the first step waits until discovery has settled; another
+publisher on ``measurement`` (or on the clock this plant publishes), or a command received before
+the first measurement was sent, refuses a plant that has not stepped yet (exit ``EXIT_REFUSED``) and stops a running one with the safe command (exit
+``FAULT_EXIT_CODE``); the cause is one ERROR line and the ERROR status on ``/diagnostics``.
 """
 from __future__ import annotations
 
@@ -39,6 +44,7 @@ from rclpy.task import Future
 from std_msgs.msg import Bool
 
 from . import topics, transport
+from ._collision import ADVICE, CHECK_PERIOD_S, EXIT_REFUSED, CollisionCheck, Verdict
 from ._node_parameters import declare_checked
 from ._runtime import diagnostics_message, node_main, request_stop, set_fifo_priority
 from .cdr import JointStateCodec, encode_clock, parse_joint_state
@@ -46,6 +52,7 @@ from .input_guard import MAX_MAGNITUDE, InputGuard, bad_values
 from .joint_states import JointStatePublisher
 from .parameters import candidate
 from .plant_params import CORE_NAMES, PLANT_SPECS, joint_states_reason, kind_reason, plant_host
+from ._watchdog import FAULT_EXIT_CODE
 from .timing import EXIT_TIMEOUT, PlantPort, PlantTiming, run_periodic
 
 __all__ = ["PlantNode", "main", "SUMMARY"]
@@ -97,6 +104,11 @@ class PlantNode(Node, PlantPort):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.02, self._watchdog, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self._collision = CollisionCheck(self, "plant")
+        self._fault = ""  # a name collision (ERROR on /diagnostics)
+        self._fault_code = 0
+        self._early_command = ""  # stamp of a command that came before this plant's first measurement
+        self.create_timer(CHECK_PERIOD_S, self._check_collision, clock=steady)
         self._lock = threading.RLock()  # hold() sets a parameter from inside a locked tick
         self._rt_thread: threading.Thread | None = None
         if self.timing.realtime and v["realtime.clock"] == "timer":
@@ -105,7 +117,10 @@ class PlantNode(Node, PlantPort):
 
     @property
     def exit_code(self) -> int:
-        """Exit code at a stop by signal (``_runtime.run_nodes``): EXIT_TIMEOUT after a lockstep timeout."""
+        """Exit code at a stop by signal (``_runtime.run_nodes``): FAULT_EXIT_CODE after a name
+        collision, EXIT_TIMEOUT after a lockstep timeout."""
+        if self._fault_code:
+            return self._fault_code
         return EXIT_TIMEOUT if self.counts["timeouts"] and not self.timing.realtime else 0
 
     @property
@@ -168,6 +183,8 @@ class PlantNode(Node, PlantPort):
                 self.get_logger().error(line)
             self.timing.bad_command()
             return
+        if not self.timing.started and not self._early_command:
+            self._early_command = f"{sec + nsec * 1e-9:g} s"  # answers to another plant (_check_collision)
         self.timing.on_command((sec, nsec), cmd)
 
     def _on_ready(self, msg) -> None:
@@ -177,7 +194,37 @@ class PlantNode(Node, PlantPort):
 
     def _matched(self) -> bool:
         return (self._ready and self._meas_pub.get_subscription_count() >= self._values["min_subscribers"]
-                and self._cmd_sub.get_publisher_count() >= 1)
+                and self._cmd_sub.get_publisher_count() >= 1 and not self._check_collision()
+                and self._collision.settled())
+
+    def _check_collision(self) -> bool:
+        """The graph check (``_collision``); True while the plant must not start: another publisher
+        is on ``measurement`` (or the clock this plant publishes), or the node is stopping. Before
+        its first step a newcomer, or an incumbent whose intruder stays ``YIELD_S``, is refused (one
+        ERROR line, exit EXIT_REFUSED); afterwards either is a fault: the safe command, then the end
+        with FAULT_EXIT_CODE."""
+        if self._stop.done() or self.timing.finished:
+            return True
+        pubs = [self._meas_pub] + ([self._clock_pub] if self._values["clock_rate_hz"] > 0 else [])
+        verdict = self._collision.poll(pubs)
+        if self._early_command and not self.timing.started:
+            verdict = Verdict("refuse", f"commands arrive on {self._cmd_sub.topic_name} before this plant sent a "
+                                        f"measurement (stamped t = {self._early_command}): a controller answers "
+                                        f"another plant on these topics; {ADVICE}")
+        if verdict.action in ("", "wait"):
+            return verdict.action == "wait"
+        with self._lock:
+            if not self.timing.started:
+                self._fault, code = f"refused: {verdict.cause}", EXIT_REFUSED
+                self.get_logger().error(self._fault)
+            else:
+                self._fault, code = f"name collision: {verdict.cause}", FAULT_EXIT_CODE
+                kind = self._values["lockstep.safe_command"]
+                self.get_logger().error(f"{self._fault}; applying the safe command {kind!r} and stopping "
+                                        f"(exit code {code})")
+            self._fault_code = code
+            self.timing.abort(code)
+        return True
 
     def _watchdog(self) -> None:
         with self._lock:
@@ -240,8 +287,8 @@ class PlantNode(Node, PlantPort):
     def _publish_diagnostics(self) -> None:
         vals, warn = self.timing.diagnostics()
         bad, bad_warn = self._guard.status()
-        self._diag_pub.publish(diagnostics_message(self, "plant", {**vals, **bad},
-                                                   warn="; ".join(w for w in (warn, bad_warn) if w)))
+        self._diag_pub.publish(diagnostics_message(self, "plant", {**vals, **bad, "fault": self._fault or "none"},
+                                                   warn="; ".join(w for w in (warn, bad_warn) if w), error=self._fault))
 
     def close(self) -> None:
         """Before the node goes: stop the realtime thread, log the final line (rate and jitter in
@@ -252,7 +299,8 @@ class PlantNode(Node, PlantPort):
             self._rt_thread.join(timeout=2.0)
         if self.timing.started and not self.timing.reported:
             self.get_logger().info(self.timing.report("stopped"))
-        transport.flush([self._meas_pub, self._clock_pub, self.joints.publisher], timeout_s=5.0)
+        transport.flush([self._meas_pub, self._clock_pub, self.joints.publisher, self._diag_pub],
+                        timeout_s=5.0)  # the final status too
 
 
 SUMMARY = ("Plant simulator (PMSM, or the Section V LTI plant with plant:=lti): publishes 'measurement', "
