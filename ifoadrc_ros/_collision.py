@@ -47,8 +47,9 @@ __all__ = ["EXIT_REFUSED", "CHECK_PERIOD_S", "SETTLE_S", "NEWCOMER_S", "DISCOVER
 EXIT_REFUSED = 2
 #: period of the in-run graph check (s): a few graph queries (0.04-0.1 ms a check), never on a tick's path
 CHECK_PERIOD_S = 0.1
-#: start-up wait (s) when no other participant shows up (a composed stack alone on its domain)
-SETTLE_S = 2.0
+#: start-up wait (s) when no other participant shows up (a composed stack alone on its domain):
+#: above the slowest discovery of a running participant measured on the loaded box (3.2 s)
+SETTLE_S = 3.5
 #: a publisher seen this soon (s) after the node was made was there before it: localhost discovery
 #: of a running participant took up to 3.2 s on a loaded 2-core box (docs/ros.md)
 NEWCOMER_S = 4.0

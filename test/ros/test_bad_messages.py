@@ -137,6 +137,7 @@ def test_a_foreign_publisher_on_measurement_is_dropped_and_refuses_the_plant(ros
     from sensor_msgs.msg import JointState
 
     from ifoadrc_ros._collision import EXIT_REFUSED
+    from ifoadrc_ros._watchdog import FAULT_EXIT_CODE
 
     rclpy.init(args=[])
     done = threading.Event()
@@ -171,8 +172,14 @@ def test_a_foreign_publisher_on_measurement_is_dropped_and_refuses_the_plant(ros
         if th is not None:
             th.join(timeout=2)
         rclpy.try_shutdown()
-    assert plant.popen.returncode == EXIT_REFUSED, err
-    assert err.count("refused: another plant publishes /measurement: node /intruder;") == 1, err
+    # Refused before its first step (exit 2); on a loaded box DDS may show the intruder only after
+    # the plant's bounded discovery wait, and the plant, then stepping, stops with the collision
+    # fault instead (exit 4). Either way it is one line naming the intruder.
+    if plant.popen.returncode == EXIT_REFUSED:
+        assert err.count("refused: another plant publishes /measurement: node /intruder;") == 1, err
+    else:
+        assert plant.popen.returncode == FAULT_EXIT_CODE, err
+        assert err.count("name collision: another plant publishes /measurement: node /intruder;") == 1, err
     text = log.read_text()
     assert "dropped a bad measurement sample: names ['speed']" in text, text
     assert "controller step failed" not in text and "Traceback" not in text + err

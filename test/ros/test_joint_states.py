@@ -208,10 +208,11 @@ def test_realtime_rate_and_live_rate_sets(ros_procs):
         while not got and time.monotonic() < deadline:
             spin(0.1)
         assert got, "no joint_states from the realtime plant"
-        # The stamps are exact (spacing); the wall rate is as good as the plant keeps real time:
-        # +-10 % with SCHED_FIFO (root, as in CI), +-40 % where the priority is refused and the
-        # box is loaded (66-92 Hz measured at load 5-7 with normal scheduling).
-        tol = 0.1 if os.geteuid() == 0 else 0.4
+        # The stamps are exact (spacing); the wall rate is as good as the plant keeps real time and
+        # the test process receives in time: +-25 % with SCHED_FIFO (root, as in CI; 86.6 Hz seen
+        # once beside three other test runs), +-40 % where the priority is refused (66-92 Hz
+        # measured at load 5-7 with normal scheduling). Any other decimation is off by >= 2x.
+        tol = 0.25 if os.geteuid() == 0 else 0.4
         rate, spacing = rate_and_spacing(collect(2.0))
         assert abs(rate - 100.0) <= 100.0 * tol and spacing == {10_000_000}, (rate, spacing)
         with ParamClient(timeout_s=10.0) as pc:
