@@ -9,6 +9,8 @@
   after the test, pass or fail; the fixture then checks that none is left.
 * ``no_discovery_wait``: in-process nodes answer without the start-up discovery wait
   (``ifoadrc_ros._collision``).
+* ``rclpy_ready``: rclpy initialised in the test process for in-process nodes alone on the
+  isolated domain (no discovery wait), shut down after the test.
 """
 from __future__ import annotations
 
@@ -98,3 +100,14 @@ def no_discovery_wait(monkeypatch):
     from ifoadrc_ros import _collision
 
     monkeypatch.setattr(_collision, "SETTLE_S", 0.0)
+
+
+@pytest.fixture
+def rclpy_ready(ros_env, no_discovery_wait):
+    import rclpy  # here, not at the top: this file imports no rclpy (the core tests run without it)
+
+    rclpy.init(args=[])
+    try:
+        yield
+    finally:
+        rclpy.try_shutdown()

@@ -42,17 +42,6 @@ def test_guard_counts_rate_limits_and_goes_safe_after_the_limit():
     assert "last good sample held" in g.status()[1]
 
 
-@pytest.fixture
-def rclpy_ready(ros_env, no_discovery_wait):
-    import rclpy
-
-    rclpy.init(args=[])
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 def _measurement(k: int, values, names=None, frame="pmsm") -> bytes:
     from ifoadrc_ros._hosts import PMSM_MEASUREMENT
     from ifoadrc_ros.cdr import JointStateCodec

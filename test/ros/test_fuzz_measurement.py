@@ -25,17 +25,6 @@ VALUES = st.floats(allow_nan=True, allow_infinity=True, width=64)
 GOOD = {"pmsm": (0.0, 100.0, 100.0, 0.0, 0.5), "lti": (0.2,)}
 
 
-@pytest.fixture
-def rclpy_ready(ros_env, no_discovery_wait):
-    import rclpy
-
-    rclpy.init(args=[])
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 @st.composite
 def message(draw, n: int):
     """(kind, tick step, payload) of one message for a plant with ``n`` measured values."""

@@ -30,17 +30,6 @@ ANY = (st.none() | st.booleans() | st.integers(-2**63, 2**63 - 1) | st.integers(
        | st.lists(st.floats(allow_nan=True), max_size=3) | st.lists(st.text(max_size=3), min_size=1, max_size=3))
 
 
-@pytest.fixture
-def rclpy_ready(ros_env, no_discovery_wait):
-    import rclpy
-
-    rclpy.init(args=[])
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 def _value(spec):
     """Values for one parameter: mostly of its type (in and out of range), sometimes anything."""
     kind = spec.kind

@@ -11,17 +11,6 @@ pytest.importorskip("rclpy")
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def rclpy_ready(ros_env):
-    import rclpy
-
-    rclpy.init(args=[])
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 @pytest.mark.parametrize("alg", ["io", "fo", "ifo"])
 def test_default_parameters_are_section6(alg):
     from ifoadrc_core.presets import section6_servo_config

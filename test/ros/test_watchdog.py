@@ -50,17 +50,6 @@ def test_watchdog_rules_and_first_cause_named():
     assert lti.check((1e300,), 0.0, 0.0, (1e300,)) == "" and "non-finite" in lti.check((0.0,), 0.0, 0.0, (math.inf,))
 
 
-@pytest.fixture
-def rclpy_ready(ros_env, no_discovery_wait):
-    import rclpy
-
-    rclpy.init(args=[])
-    try:
-        yield
-    finally:
-        rclpy.try_shutdown()
-
-
 def _measurement(k: int, values) -> bytes:
     from ifoadrc_ros._hosts import PMSM_MEASUREMENT
     from ifoadrc_ros.cdr import JointStateCodec
