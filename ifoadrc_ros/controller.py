@@ -156,14 +156,42 @@ class ControllerNode(Node):
         self._collision = CollisionCheck(self, "controller")
         self._rewinds = RewindCheck()
         self._first_data = b""  # a measurement that came before discovery settled: answered once it has
+        self._meas_sub = None
+        self._wait_timer = None
         self.create_timer(CHECK_PERIOD_S, self._on_check_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
         if self._check_collision() and self._stop.done():
             return  # refused: no subscription, the node ends
-        # last: the plant sees the controller (and sends its first measurement) only once it is ready
-        self._meas_sub = self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
-                                                  self._on_measurement, transport.LOOP_QOS, raw=True)
+        # last: the plant sees the controller (and sends its first measurement) only once it is ready and
+        # its publishers have matched their subscribers (min_command_subscribers, min_estimates_subscribers)
+        if not self._subscribe_measurement():
+            self._wait_timer = self.create_timer(0.02, self._subscribe_measurement,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"{self.host.label}: speed loop {1.0 / (self._ts * self._div):g} Hz, current loop "
-                               f"{1.0 / self._ts:g} Hz; waiting for measurements")
+                               f"{1.0 / self._ts:g} Hz; waiting for "
+                               + ("measurements" if self._meas_sub else
+                                  f"{self._values['min_command_subscribers']} command and "
+                                  f"{self._values['min_estimates_subscribers']} estimates subscribers"))
+
+    def _subscribe_measurement(self) -> bool:
+        """Subscribe to ``measurement`` once ``command`` and ``estimates`` have their minimum numbers of
+        matched subscribers (the writers' side of the match: what they send from then on reaches them).
+
+        Returns
+        -------
+        bool
+            True when subscribed (now or before).
+        """
+        if self._meas_sub is None:
+            if (self._cmd_pub.get_subscription_count() < self._values["min_command_subscribers"]
+                    or self._est_pub.get_subscription_count() < self._values["min_estimates_subscribers"]):
+                return False
+            self._meas_sub = self.create_subscription(transport.TOPIC_CLASS[topics.MEASUREMENT], topics.MEASUREMENT,
+                                                      self._on_measurement, transport.LOOP_QOS, raw=True)
+        if self._wait_timer is not None:
+            self.destroy_timer(self._wait_timer)
+            self._wait_timer = None
+            self.get_logger().info("command and estimates subscribers matched: waiting for measurements")
+        return True
 
     # ------------------------------------------------------------------ parameters
     def _validate(self, params):
@@ -463,6 +491,11 @@ class ControllerNode(Node):
             self._ecodec = JointStateCodec(names)
         values += [ref, float(self._param_seq), (time.perf_counter() - t0) * 1e6, period_us]
         self._send_est(self._ecodec.encode(sec, nsec, values))
+
+    @property
+    def steps(self) -> int:
+        """Measurements answered with a controller step (the ``steps`` of ``/diagnostics``)."""
+        return self._steps
 
     def close(self) -> None:
         """Before the node goes: let every subscriber acknowledge the last messages."""

@@ -202,6 +202,11 @@ CONTROLLER_SPECS: tuple[Spec, ...] = (
     Spec("fault.clear", False, "set true to clear a watchdog fault: the controller's state is reset and control "
          "resumes (the node sets it back to false)"),
     Spec("estimates_every", 1, "publish estimates every n-th speed-loop sample (0 = never)", "", 0, 1000000),
+    Spec("min_command_subscribers", 0, "subscribe to 'measurement' (so a plant waiting for its subscribers "
+         "starts) only once 'command' has this many matched subscribers (--record: 2, plant and recorder)", "", 0,
+         100, read_only=True),
+    Spec("min_estimates_subscribers", 0, "subscribe to 'measurement' only once 'estimates' has this many matched "
+         "subscribers (--record: 1, the recorder)", "", 0, 100, read_only=True),
 )
 
 

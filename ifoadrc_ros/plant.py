@@ -194,6 +194,7 @@ class PlantNode(Node, PlantPort):
 
     def _matched(self) -> bool:
         return (self._ready and self._meas_pub.get_subscription_count() >= self._values["min_subscribers"]
+                and self._clock_pub.get_subscription_count() >= self._values["min_clock_subscribers"]
                 and self._cmd_sub.get_publisher_count() >= 1 and not self._check_collision()
                 and self._collision.settled())
 

@@ -61,6 +61,7 @@ PLANT_SPECS: tuple[Spec, ...] = (
     Spec("hold_at_s", -1.0, "pause before the measurement at this simulation time (< 0: never)", "s", -1.0, 1e9),
     Spec("paused", False, "hold the plant (set by hold_at_s; set false to resume)"),
     Spec("min_subscribers", 1, "start when 'measurement' has this many subscribers (recorder: 2)", "", 0, 100),
+    Spec("min_clock_subscribers", 0, "start when /clock has this many matched subscribers (--record: 1, the recorder)", "", 0, 100),
     Spec("start_on", "", "start only after a latched std_msgs/Bool true on this topic (e.g. recorder/ready; "
          "empty: do not wait)", read_only=True),
     Spec("start_delay_s", 0.0, "wall time between the subscribers matching and the first step", "s", 0.0, 3600.0),

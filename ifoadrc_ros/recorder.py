@@ -257,7 +257,7 @@ class Recorder(Node):
         actions = {"spin": lambda: executor.spin_once(timeout_sec=0.0), "discover": self._discover,
                    "flush": self.bag.flush, "status": self._status, "snapshot": self._snapshot_step}
         try:
-            while not stop.is_set() and rclpy.ok():
+            while not stop.is_set() and rclpy.ok(context=self.context):
                 taken = sum(self._drain(t) for t in list(self._topics.values()))
                 now = time.monotonic()
                 for name, period in periods.items():
@@ -337,6 +337,11 @@ class Recorder(Node):
     @property
     def dropped(self) -> int:
         return sum(t.dropped for t in self._topics.values())
+
+    @property
+    def received(self) -> dict[str, int]:
+        """Messages written so far, per topic (resolved name)."""
+        return {name: t.received for name, t in self._topics.items()}
 
     def _status(self) -> None:
         now, count = time.monotonic(), self.bag.message_count

@@ -209,9 +209,12 @@ def _stack_values(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, A
         plant["duration_s"] = float(args.duration)
     if args.rate_hz:
         plant["rate_hz"] = ctrl["rate_hz"] = float(args.rate_hz)
-    if args.record:  # the recorder latches recorder/ready once it matched every loop publisher
-        plant["min_subscribers"] = 2
-        plant["start_on"] = "recorder/ready"
+    if args.record:  # nothing is sent before every writer and every reader of the recorded loop matched:
+        # the recorder latches recorder/ready once its readers matched every loop publisher; each writer
+        # waits for its own subscribers (the plant's for controller and recorder, the controller's, before it
+        # subscribes to the measurement, for plant and recorder)
+        plant.update(min_subscribers=2, min_clock_subscribers=1, start_on="recorder/ready")
+        ctrl.update(min_command_subscribers=2, min_estimates_subscribers=1)
     plant.update(check_param_pairs("--plant-param", args.plant_param, "plant"))
     ctrl.update(check_param_pairs("--controller-param", args.controller_param, "controller"))
     return plant, ctrl

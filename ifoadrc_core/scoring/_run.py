@@ -25,6 +25,7 @@ GAIN_KEYS = ("gain_scale", "io.kp", "io.kd", "fo.kp", "ifo.kp")
 #: Parameters that do not change the closed loop (run control, publishing, bookkeeping).
 _PASSIVE = frozenset({
     "paused", "hold_at_s", "duration_s", "estimates_every", "min_subscribers", "start_delay_s",
+    "min_clock_subscribers", "min_command_subscribers", "min_estimates_subscribers",
     "clock_every", "clock_rate_hz", "use_sim_time", "start_type_description_service", "stability_check",
     "start_on", "motor_file"})
 #: Prefixes of passive parameters; ``reference.*`` acts through the reference signal itself.

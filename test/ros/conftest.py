@@ -4,7 +4,8 @@
   ``/tmp/ifoadrc_ros_domains``, reclaimed when their owner died), released after the test and
   not handed out again for a minute (a stray process of another test must not join a new graph).
 * ``ros_env``: the environment of an isolated graph (that domain, discovery on localhost only),
-  also applied to ``os.environ`` of the test process for in-process rclpy.
+  also applied to ``os.environ`` of the test process for in-process rclpy; ``ros_env_module``:
+  the same for all the tests of a module.
 * ``ros_procs``: a ``ProcessGroup`` whose children (each in its own process group) are stopped
   after the test, pass or fail; the fixture then checks that none is left.
 * ``no_discovery_wait``: in-process nodes answer without the start-up discovery wait
@@ -16,7 +17,9 @@ from __future__ import annotations
 
 import os
 import time
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -63,8 +66,8 @@ def _claim_domain() -> int:
     raise RuntimeError("no free ROS_DOMAIN_ID for the test (all of 11..100 are held)")
 
 
-@pytest.fixture
-def ros_domain():
+@contextmanager
+def _claimed_domain() -> Iterator[int]:
     d = _claim_domain()
     try:
         yield d
@@ -73,13 +76,30 @@ def ros_domain():
         (_LOCKS / str(d)).unlink(missing_ok=True)
 
 
-@pytest.fixture
-def ros_env(ros_domain, monkeypatch):
-    env = ros_test_env(ros_domain)
+def _isolate(domain: int, monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    env = ros_test_env(domain)
     for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):
         monkeypatch.setenv(key, env[key])
     monkeypatch.delenv("ROS_STATIC_PEERS", raising=False)
     return env
+
+
+@pytest.fixture
+def ros_domain():
+    with _claimed_domain() as d:
+        yield d
+
+
+@pytest.fixture
+def ros_env(ros_domain, monkeypatch):
+    return _isolate(ros_domain, monkeypatch)
+
+
+@pytest.fixture(scope="module")
+def ros_env_module():
+    """``ros_env`` shared by the tests of a module (a helper process that serves them all)."""
+    with _claimed_domain() as d, pytest.MonkeyPatch.context() as monkeypatch:
+        yield _isolate(d, monkeypatch)
 
 
 @pytest.fixture
