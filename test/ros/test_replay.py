@@ -61,10 +61,12 @@ def record_replay(procs, tmp_path, bag, *params, name="out"):
     return out, procs.output(rep)
 
 
-@pytest.mark.parametrize("rate", [1.0, 2.5])
-def test_replay_keeps_the_recorded_timing(procs, tmp_path, rate):
-    bag, t = source_bag(tmp_path / "src")
-    out, log = record_replay(procs, tmp_path, bag, f"rate:={rate}")
+def _timing(procs, tmp_path, bag, t, rate: float, name: str) -> tuple[float, float]:
+    """One recorded replay at ``rate``: every message arrives, in order (asserted); returns the
+    receiver's median timing error (s) and the replay node's p95 off its schedule (ms)."""
+    import re
+
+    out, log = record_replay(procs, tmp_path, bag, f"rate:={rate}", name=name)
     assert f"published {len(t) + len(t[::4])} messages" in log
     with open_bag(out) as got:
         arrived = got.series(CMD)
@@ -76,14 +78,25 @@ def test_replay_keeps_the_recorded_timing(procs, tmp_path, rate):
     error = np.abs(lag - np.median(lag))  # a constant latency is not a timing error
     print(f"rate {rate}: timing error median {np.median(error) * 1e3:.3f} ms, "
           f"p95 {np.percentile(error, 95) * 1e3:.3f} ms, max {error.max() * 1e3:.3f} ms")
-    assert np.median(error) < RECEIVER_MEDIAN_TOL_S
-    import re
-
     sender = re.search(r"timing vs schedule over (\d+) messages: median ([\d.]+) ms, p95 ([\d.]+) ms",
                        log)
     assert sender and int(sender[1]) == len(t) + len(t[::4]), log
     print(f"replay node: median {sender[2]} ms, p95 {sender[3]} ms off its schedule")
-    assert float(sender[3]) < SENDER_P95_TOL_MS
+    return float(np.median(error)), float(sender[3])
+
+
+@pytest.mark.parametrize("rate", [1.0, 2.5])
+def test_replay_keeps_the_recorded_timing(procs, tmp_path, rate):
+    """The timing bounds hold on a second replay when the first missed them: one fresh-clone CI
+    run saw both rates miss at once (sender p95 25.8 ms, receiver median 2.04 ms: something else
+    held the CPUs for those ~20 s; 0.1-0.3 ms p95 when rerun). A replay whose timing is wrong
+    misses twice; the data checks hold on every attempt."""
+    bag, t = source_bag(tmp_path / "src")
+    median_s, p95_ms = _timing(procs, tmp_path, bag, t, rate, "out")
+    if not (median_s < RECEIVER_MEDIAN_TOL_S and p95_ms < SENDER_P95_TOL_MS):
+        median_s, p95_ms = _timing(procs, tmp_path, bag, t, rate, "again")
+    assert median_s < RECEIVER_MEDIAN_TOL_S
+    assert p95_ms < SENDER_P95_TOL_MS
 
 
 def test_fast_offset_topic_filter_and_generated_clock(procs, tmp_path):
