@@ -19,12 +19,19 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import statistics
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# OpenBLAS worker threads spin for 2^28 cycles (~0.1 s) after each of BatchADRC's products before
+# they sleep, so in this one process they took one of the two cores from the compiled batch timed
+# next (two threads then ran slower than one: IO 1.8-2.7x vs 3.8x). 2^4 cycles: they sleep at once.
+# Set before numpy loads OpenBLAS; BatchADRC's own figures do not change beyond run-to-run noise.
+os.environ.setdefault("OPENBLAS_THREAD_TIMEOUT", "4")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
