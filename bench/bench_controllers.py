@@ -11,7 +11,7 @@ Baselines: the former pure-Python engine (``ADRCController(cfg, engine="auto")``
 code for K <= 8, the fused numpy product above; ``controllers/_reference``), naive numpy stepping,
 pyadrc 0.6.1's ``StateSpace`` (IO only) and, for the batch, ``BatchADRC`` + ``BatchLTIPlant``.
 
-Targets (issue 15 item 3): IFO-ADRC step <= 0.5x the Python engine's time; IO-ADRC step >= 5x
+Targets: IFO-ADRC step <= 0.5x the Python engine's time; IO-ADRC step >= 5x
 faster than pyadrc's StateSpace; compiled batch closed loop (the structured kernel of
 ``run_lti_batch``) >= 3x the BatchADRC closed loop (scenario-steps/s, both cores).
 """

@@ -17,7 +17,7 @@
    here, the row runs in the interpreter named by ``IFOADRC_BENCH_GEM_PYTHON`` (for example a
    separate venv: ``python3.11 -m venv /tmp/benchvenv && /tmp/benchvenv/bin/pip install
    gym-electric-motor==3.0.3``), else it is skipped with a message;
-5. the Section VI batch of issue 15: 10,000 scenarios of 0.6 s (gains, observer bandwidth,
+5. the Section VI batch: 10,000 scenarios of 0.6 s (gains, observer bandwidth,
    inertia) on the compiled loop in 2 processes, against the former Python engine and the
    vectorized batch on a sample of them in the same run.
 """
@@ -259,7 +259,7 @@ def _section6_batch_part(bounds: tuple[int, int]) -> tuple[int, float]:
 
 
 def section6_batch(count: int, sample: int) -> None:
-    """Item 3 of issue 15: a batch of ``count`` Section VI scenarios (gains, observer bandwidth,
+    """A batch of ``count`` Section VI scenarios (gains, observer bandwidth,
     inertia) on both cores against the former Python engine (per-scenario Python loop with the
     pure-Python ADRC kernels, and the numpy-vectorized batch the sweeps used) on a sample. Rates
     include building the plant and controller objects, not making the ``Scenario`` records."""

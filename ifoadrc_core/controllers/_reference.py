@@ -3,8 +3,9 @@
 Not on the runtime path: :class:`ADRCController` steps with the compiled kernel of ``_kernels``;
 these classes are imported only for ``ADRCController(cfg, engine="python" | "numpy")``, which the
 equality tests (``test/core/test_kernels.py``) and ``bench/bench_controllers.py`` (the "Python
-engine" baseline column) use. They keep the generated-code implementation that was the engine
-before the compiled kernels, unchanged, so the equality tests compare against what ran before.
+engine" baseline column) use. They compute what the generated code that was the engine before
+the compiled kernels computed, in the same order, so the equality tests compare against what ran
+before.
 
 A sample (``x`` the state, ``e = [r, y, u, dr]``):
 
@@ -19,7 +20,7 @@ Two implementations with the same behaviour, chosen by state dimension K (measur
   ``np.dot`` does everything: the buffer ``v = [x_{k-1}; u_{k-1}; r_{k-1}; y_{k-1}; dr_{k-1}]`` and
   ``M = [[A, b_u, b_r, b_y, B_dr]; [c A, c b_u, c b_r, c b_y, c B_dr]]`` give ``M v = [x_k; c x_k]``,
   written in place into the other of two buffers (no allocation per sample).
-* ``python`` (small K, the IO-ADRC): straight-line float code generated from the matrices.
+* ``python`` (small K, the IO-ADRC): plain float loops over the nonzero matrix entries.
 """
 from __future__ import annotations
 
@@ -32,12 +33,8 @@ from ._kernels import KernelCommon
 
 __all__ = ["make_reference_kernel", "PYTHON_MAX_STATES"]
 
-#: Largest state dimension stepped by generated pure-Python code (numpy above; see the benchmark).
+#: Largest state dimension stepped by the pure-Python loops (numpy above; see the benchmark).
 PYTHON_MAX_STATES = 8
-
-
-def _lit(v: float) -> str:
-    return repr(float(v))
 
 
 class _Base(KernelCommon):
@@ -182,44 +179,57 @@ class _NumpyKernel(_Base):
 
 
 class _PythonKernel(_Base):
+    """Plain float loops over the nonzero terms of ``c``, ``d``, ``A`` and ``B`` (summed left to
+    right as the compiled kernel sums them: same bits for the IO-ADRC)."""
+
     def __init__(self, *args) -> None:
         super().__init__(*args)
         K, A, B, c, d = self.K, self.A, self.B, self.c, self.d
-        xs = [f"x{i}" for i in range(K)]
-        u_terms = [f"{_lit(c[i])}*{xs[i]}" for i in range(K) if c[i] != 0.0]
-        u_terms += [f"{_lit(d[0])}*r", f"{_lit(d[1])}*y"]
-        rows = []
-        for i in range(K):
-            t = [f"{_lit(A[i, j])}*{xs[j]}" for j in range(K) if A[i, j] != 0.0]
-            t += [f"{_lit(B[i, j])}*{v}" for j, v in enumerate(("r", "y", "u")) if B[i, j] != 0.0]
-            rows.append(" + ".join(t) if t else "0.0")
-        src = "\n".join([
-            "def step(r, y, dr=None):",
-            "    if dr is not None:",
-            "        return general(r, y, dr)",
-            f"    {', '.join(xs)}, = s" if K else "    pass",
-            f"    u = {' + '.join(u_terms)}",
-            "    f = p[0]",
-            "    if f:",
-            "        u += f",
-            "        f *= p[1]",
-            "        p[0] = f if (f > 1e-300 or f < -1e-300) else 0.0",
-            "    if u > p[3]:",
-            "        u = p[3]",
-            "    elif u < p[2]:",
-            "        u = p[2]",
-            f"    s[:] = [{', '.join(rows)}]",
-            f"    last[:] = [{', '.join(xs)}{', ' if K else ''}u, r, y{', 0.0' * self.n_dr}]",
-            "    if hist is not None:",
-            "        hist.append((r, y, u))",
-            "    return u",
-        ])
+        self._u_terms = [(i, float(c[i])) for i in range(K) if c[i] != 0.0]
+        self._d_r, self._d_y = float(d[0]), float(d[1])
+        # row i of x <- A x + B [r, y, u]: (state index, coefficient) and (0 r | 1 y | 2 u, coefficient)
+        self._rows = [([(j, float(A[i, j])) for j in range(K) if A[i, j] != 0.0],
+                       [(j, float(B[i, j])) for j in range(3) if B[i, j] != 0.0]) for i in range(K)]
         self.s = [0.0] * K
         self.lastv = [0.0] * (K + 3 + self.n_dr)
-        ns = {"s": self.s, "p": self.p, "last": self.lastv, "hist": self.hist, "general": self.general}
-        exec(compile(src, "<ADRCController.step>", "exec"), ns)
-        self.src = src
-        self.step: Callable[..., float] = ns["step"]
+
+    def step(self, r: float, y: float, dr=None) -> float:
+        """One sample (module docstring): command, fade, limits, state update; the applied u."""
+        if dr is not None:
+            return self.general(r, y, dr)
+        x, p = self.s, self.p
+        u = 0.0
+        for i, ci in self._u_terms:
+            u += ci * x[i]
+        u += self._d_r * r
+        u += self._d_y * y
+        f = p[0]
+        if f:
+            u += f
+            f *= p[1]
+            p[0] = f if (f > 1e-300 or f < -1e-300) else 0.0
+        if u > p[3]:
+            u = p[3]
+        elif u < p[2]:
+            u = p[2]
+        e = (r, y, u)
+        new = []
+        for a_terms, b_terms in self._rows:
+            acc = 0.0
+            for j, a in a_terms:
+                acc += a * x[j]
+            for j, b in b_terms:
+                acc += b * e[j]
+            new.append(acc)
+        K = self.K
+        self.lastv[:K] = x
+        self.lastv[K:K + 3] = (u, r, y)
+        for j in range(K + 3, len(self.lastv)):
+            self.lastv[j] = 0.0
+        x[:] = new
+        if self.hist is not None:
+            self.hist.append((r, y, u))
+        return u
 
     def general(self, r: float, y: float, dr, u_applied: float | None = None) -> float:
         drv = self.check_dr(dr)

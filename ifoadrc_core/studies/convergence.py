@@ -517,7 +517,7 @@ TRUTH_COLUMNS = (Column("section", "Section", ""), Column("algorithm", "Algorith
                  Column("gain_scale", "K", ".1f"), Column("overshoot_pct", "Overshoot (%)", ".2f"),
                  Column("settling_time_s", "Settling 2% (s)", ".4f"), Column("rise_time_s", "Rise (s)", ".4f"),
                  Column("peak", "Peak", ".4f"), Column("steady_state_error", "SS error", ".3g"))
-#: Tolerance of the steady_state_error distance (issue 12 item 4), for the "sse within" column.
+#: Tolerance of the steady_state_error distance (what the accurate defaults must meet), for the "sse within" column.
 SSE_TOLERANCE = 0.003
 #: Pivot tables: file stem -> (distance column, cell format, title, criterion of the last column:
 #: None, "overshoot" (max_K |d overshoot| <= floor + 0.5 pp) or "sse" (max_K |d sse| <= 0.003)).

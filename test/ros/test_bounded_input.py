@@ -3,7 +3,6 @@ unless ``ifoadrc experiment --max-runs N`` allows it, before its gain scales are
 a protocol file larger than ``MAX_PROTOCOL_BYTES`` is not parsed; every refusal is one capped line."""
 from __future__ import annotations
 
-import time
 
 import pytest
 import yaml
@@ -30,10 +29,10 @@ def test_too_many_runs_are_refused_unless_allowed():
 
 
 def test_a_million_runs_are_refused_at_once():
-    t0 = time.perf_counter()
+    """The run count is refused before any scale is checked or a run built (before: every scale
+    was checked, then the runs built): a million scales, each out of range, give the count's line."""
     with pytest.raises(ProtocolError, match="3000000 runs is more than"):
-        parse_protocol(dict(GOOD, gain_scales=[1.0] * 1_000_000), "x.yaml")
-    assert time.perf_counter() - t0 < 0.5  # before: every scale checked, then the runs built
+        parse_protocol(dict(GOOD, gain_scales=[-1.0] * 1_000_000), "x.yaml")
 
 
 def test_cli_max_runs_option_and_capped_lines(tmp_path):
