@@ -8,9 +8,10 @@ handlers blocked in ``Event.set``). The handler here stores the signal number in
 attribute and returns; the node loops poll :meth:`StopFlag.is_set` (every spin slice) and do
 the work of stopping outside the handler.
 
-``STOP`` is the process's flag. A node module installs it first thing when it runs as a program
-(``python -m ifoadrc_ros.controller``, before rclpy is imported), so a signal at any moment of
-start-up, run or shutdown only sets the flag; the main functions use the same flag.
+``STOP`` is the process's flag. The package installs it while it is imported for a node program
+(``python -m ifoadrc_ros.controller``: ``ifoadrc_ros/__init__.py``, before the module is compiled
+and rclpy imported), so a signal at any moment of start-up, run or shutdown only sets the flag;
+the main functions use the same flag.
 """
 from __future__ import annotations
 

@@ -38,11 +38,6 @@ discovery has settled (``SETTLE_S`` after the first other process was seen).
 """
 from __future__ import annotations
 
-from ._signals import STOP as _STOP
-
-if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
-    _STOP.install()
-
 import math
 import struct
 import sys

@@ -25,11 +25,6 @@ the first measurement was sent, refuses a plant that has not stepped yet (exit `
 """
 from __future__ import annotations
 
-from ._signals import STOP as _STOP
-
-if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
-    _STOP.install()
-
 import struct
 import sys
 import threading

@@ -30,11 +30,6 @@ recorder``).
 """
 from __future__ import annotations
 
-from ._signals import STOP as _STOP
-
-if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
-    _STOP.install()
-
 import importlib
 import os
 import sys

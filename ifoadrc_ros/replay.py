@@ -12,11 +12,6 @@ The offline observer replay over a bag is the command ``ifoadrc observe BAG``
 """
 from __future__ import annotations
 
-from ._signals import STOP as _STOP
-
-if __name__ == "__main__":  # run as a program: from now on a signal only sets the stop flag (_signals)
-    _STOP.install()
-
 import sys
 import threading
 import time

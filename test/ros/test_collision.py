@@ -357,4 +357,4 @@ def test_a_plant_that_receives_commands_before_it_measured_is_refused(ros_procs)
         rclpy.try_shutdown()
     assert plant.popen.returncode == EXIT_REFUSED, err
     _one_refusal(err, "refused: commands arrive on /command before this plant sent a measurement (stamped t = 0.")
-    assert "finished" not in err and "stopped: 0 steps" not in err.replace("stopped: 0 steps", "")
+    assert "finished" not in err and all("stopped: 0 steps" in x for x in err.splitlines() if "stopped:" in x), err
