@@ -176,6 +176,8 @@ def test_link_cut_mid_run_safe_command_then_the_loop_resumes(two_hosts, ros_proc
             procs[name] = ros_procs.start(name, host.exec(node_cmd(
                 name, "--params-file", SECTION5, "-p", f"rate_hz:={RATE_HZ}", *extra)),
                 stdout=out, stderr=subprocess.STDOUT, env=_host_env(ros_env, peer))
+        if name == "plant":  # its first status seen (it waits for its controller): the OK before the cut
+            _wait_for(diag_log, 'plant: plant"', procs["plant"], 20.0)
     plant, plant_log = procs["plant"], tmp_path / "plant.log"
     _wait_for(plant_log, "started at tick 0", plant, 20.0)  # discovered over the veth, first step sent
     time.sleep(0.2)

@@ -105,7 +105,9 @@ def test_fast_offset_topic_filter_and_generated_clock(procs, tmp_path):
                            f"topics:=['{CMD}']", "clock_rate_hz:=200.0")
     keep = t >= t[0] + 500_000_000
     with open_bag(bag) as src, open_bag(out) as got:
-        assert set(got.topics) == {CMD, "/clock"}
+        # the filter passes CMD alone (and the generated clock); /parameter_events, when the
+        # recorder matched the replay node's declarations in time, are the node's, not replayed
+        assert set(got.topics) - {"/parameter_events"} == {CMD, "/clock"}
         sent = [m.data for m in src.messages([CMD]) if m.log_time_ns >= t[0] + 500_000_000]
         assert [m.data for m in got.messages([CMD])] == sent  # same bytes, same order
         clock = got.series("/clock").stamp_ns("clock")
